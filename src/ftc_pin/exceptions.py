@@ -1,0 +1,133 @@
+"""The exception family of ftc_pin.
+
+Every error the package raises on purpose derives from :class:`FtcPinError`.
+Where an error is about a bad value, it also derives from :class:`ValueError`
+(or :class:`KeyError` for a missing name), so callers can catch the specific
+type, the package's family, or the generic Python type.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = [
+    "DimensionError",
+    "DivergenceError",
+    "FaultError",
+    "FtcPinError",
+    "GainError",
+    "JointNotFoundError",
+    "NonFiniteError",
+    "UnsupportedJointError",
+    "UrdfError",
+]
+
+
+class FtcPinError(Exception):
+    """Base class of every error raised by ftc_pin."""
+
+
+class UrdfError(FtcPinError, ValueError):
+    """A URDF file is missing, malformed or physically invalid.
+
+    Attributes:
+        path: the file at fault.
+        element: a short description of the element at fault (``"joint 'j1'"``,
+            ``"link 'l2' <inertial>"``), or ``None`` when the file as a whole is.
+        line: the line of that element in the file, when known.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        problem: str,
+        *,
+        element: str | None = None,
+        line: int | None = None,
+    ) -> None:
+        self.path = str(path)
+        self.element = element
+        self.line = line
+        self.problem = problem
+        where = self.path if line is None else f"{self.path}:{line}"
+        what = f"{element}: " if element else ""
+        super().__init__(f"{where}: {what}{problem}")
+
+
+class UnsupportedJointError(UrdfError):
+    """A joint type (or feature such as ``<mimic>``) that ftc_pin does not support."""
+
+
+class JointNotFoundError(FtcPinError, KeyError):
+    """A joint name (or index) that the robot does not have."""
+
+    def __init__(self, name: object, valid: Sequence[str], context: str = "") -> None:
+        self.name = name
+        self.valid = tuple(valid)
+        ctx = f" ({context})" if context else ""
+        super().__init__(f"no joint {name!r}{ctx}; valid joints are: {', '.join(self.valid)}")
+
+    def __str__(self) -> str:  # KeyError quotes its message otherwise
+        return str(self.args[0])
+
+
+class DimensionError(FtcPinError, ValueError):
+    """A vector or matrix has the wrong shape."""
+
+    def __init__(self, name: str, shape: tuple[int, ...], expected: tuple[int, ...]) -> None:
+        self.name = name
+        self.shape = shape
+        self.expected = expected
+        super().__init__(f"{name} has shape {shape}, expected {expected}")
+
+
+class NonFiniteError(FtcPinError, ValueError):
+    """An input holds NaN or infinity."""
+
+    def __init__(self, name: str, index: int, value: float, joint: str | None = None) -> None:
+        self.name = name
+        self.index = index
+        self.value = value
+        self.joint = joint
+        at = f"joint {joint!r} (index {index})" if joint else f"index {index}"
+        super().__init__(f"{name} is not finite at {at}: {value!r}")
+
+
+class GainError(FtcPinError, ValueError):
+    """A controller gain outside its valid range."""
+
+    def __init__(self, name: str, value: object, expected: str) -> None:
+        self.name = name
+        self.value = value
+        self.expected = expected
+        super().__init__(f"gain {name} = {value!r} is invalid: expected {expected}")
+
+
+class FaultError(FtcPinError, ValueError):
+    """A fault, disturbance or reference described with invalid values."""
+
+
+class DivergenceError(FtcPinError, RuntimeError):
+    """A simulation left the finite, bounded state space.
+
+    Attributes:
+        time: simulated time [s] of the first bad state.
+        step: index of the control step at which it was detected.
+        joint: name of the first joint at fault.
+        quantity: what diverged (``"q"``, ``"v"``, ``"tau_cmd"``, ...).
+        value: the offending value.
+    """
+
+    def __init__(
+        self, time: float, step: int, joint: str, quantity: str, value: float, reason: str
+    ) -> None:
+        self.time = time
+        self.step = step
+        self.joint = joint
+        self.quantity = quantity
+        self.value = value
+        super().__init__(
+            f"simulation diverged at t = {time:.6g} s (step {step}): "
+            f"{quantity} of joint {joint!r} is {value!r} ({reason})"
+        )

@@ -1,0 +1,378 @@
+"""Robot model: a URDF loaded into Pinocchio, with the dynamics terms the
+controllers and the plant need.
+
+All dynamics are computed by Pinocchio (CRBA, ``computeCoriolisMatrix``,
+RNEA, ABA); nothing here is hand-written for a particular arm.
+
+Joint vectors in ftc_pin have one entry per degree of freedom (size
+``robot.nv``). For revolute and prismatic joints this is Pinocchio's own
+configuration; a continuous joint, which Pinocchio stores as (cos, sin), is
+represented by its angle and converted by :meth:`Robot.configuration`.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import DimensionError, JointNotFoundError, NonFiniteError, UrdfError
+from .urdf_check import UrdfSummary, check_urdf, warn_missing_meshes
+
+__all__ = ["BUNDLED_ROBOTS", "Robot", "example_robot_data_dir", "load_robot"]
+
+_CONTINUOUS_SHORTNAMES = ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
+
+
+@dataclass(frozen=True)
+class _Preset:
+    """A robot known by name: where its URDF is and which joints to lock."""
+
+    relative_path: str
+    origin: str  # "bundled" or "example-robot-data"
+    locked: tuple[str, ...] = ()
+    description: str = ""
+
+
+#: Robots that :func:`load_robot` knows by name.
+BUNDLED_ROBOTS: Mapping[str, _Preset] = {
+    "two_link": _Preset("two_link.urdf", "bundled", (), "the paper's planar 2R arm, eq. (45)"),
+    "panda": _Preset(
+        "panda_description/urdf/panda.urdf",
+        "example-robot-data",
+        ("panda_finger_joint1", "panda_finger_joint2"),
+        "Franka Emika Panda, 7 DOF, fingers locked",
+    ),
+    "ur3": _Preset("ur_description/urdf/ur3_robot.urdf", "example-robot-data", (), "UR3, 6 DOF"),
+    "ur5": _Preset("ur_description/urdf/ur5_robot.urdf", "example-robot-data", (), "UR5, 6 DOF"),
+    "ur10": _Preset("ur_description/urdf/ur10_robot.urdf", "example-robot-data", (), "UR10, 6 DOF"),
+    "z1": _Preset(
+        "z1_description/urdf/z1.urdf", "example-robot-data", (), "Unitree Z1 arm"
+    ),
+    "double_pendulum": _Preset(
+        "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
+        "example-robot-data",
+        (),
+        "double pendulum, continuous joints",
+    ),
+}
+
+
+def example_robot_data_dir() -> Path:
+    """The ``share`` folder that holds example-robot-data's ``robots/`` tree.
+
+    example-robot-data 6 ships its URDFs and meshes as package data (through
+    cmeel) and no Python module, so the folder is found from the installed
+    distribution's metadata.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - a dependency
+        raise UrdfError(
+            "example-robot-data", "package is not installed; pip install example-robot-data"
+        ) from None
+    share = Path(str(dist.locate_file("cmeel.prefix/share")))
+    if not (share / "example-robot-data" / "robots").is_dir():  # pragma: no cover
+        raise UrdfError(share, "example-robot-data's robots/ folder was not found here")
+    return share
+
+
+def _bundled_path(name: str) -> Path:
+    return Path(str(resources.files("ftc_pin") / "urdf" / name))
+
+
+class Robot:
+    """A fixed-base arm loaded into Pinocchio.
+
+    Create one with :func:`load_robot`. The object owns a ``pin.Data`` used by
+    its methods; it is not thread-safe (create one robot per thread/process).
+
+    Attributes:
+        model: the Pinocchio model (after locking joints).
+        data: the Pinocchio data used by this object's methods.
+        name: robot name (``<robot name>`` or the preset name).
+        urdf_path: the URDF file loaded.
+        package_dirs: folders used to resolve ``package://`` mesh URIs.
+        joint_names: names of the movable joints, in Pinocchio's order.
+        nq: size of Pinocchio's configuration vector.
+        nv: number of degrees of freedom; every ftc_pin joint vector has this size.
+        effort_limit: [N m or N] per joint, from ``<limit effort>``.
+        velocity_limit: [rad/s or m/s] per joint, from ``<limit velocity>``.
+        lower_position_limit, upper_position_limit: [rad or m] per joint
+            (``-inf``/``+inf`` for continuous joints).
+        damping: viscous friction coefficient per joint [N m s/rad], from
+            ``<dynamics damping>`` (0 when absent).
+        coulomb_friction: Coulomb friction per joint [N m], from
+            ``<dynamics friction>`` (0 when absent).
+        gravity: magnitude of gravity along -z [m/s^2].
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        name: str,
+        urdf_path: Path,
+        package_dirs: Sequence[str],
+        summary: UrdfSummary | None = None,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.urdf_path = urdf_path
+        self.package_dirs = tuple(package_dirs)
+        self._summary = summary
+        joints = list(model.joints)[1:]
+        self.joint_names: tuple[str, ...] = tuple(model.names[1:])
+        self.nq = int(model.nq)
+        self.nv = int(model.nv)
+        self._continuous = [
+            (j.idx_q, j.idx_v) for j in joints if j.shortname() in _CONTINUOUS_SHORTNAMES
+        ]
+        # per-dof index into Pinocchio's q for the limits (continuous joints: none)
+        lower = np.full(self.nv, -np.inf)
+        upper = np.full(self.nv, np.inf)
+        for j in joints:
+            if j.shortname() in _CONTINUOUS_SHORTNAMES:
+                continue
+            for k in range(j.nv):
+                lower[j.idx_v + k] = model.lowerPositionLimit[j.idx_q + k]
+                upper[j.idx_v + k] = model.upperPositionLimit[j.idx_q + k]
+        self.lower_position_limit = lower
+        self.upper_position_limit = upper
+        # URDF writes 0 for "not given"; ftc_pin reads that as unlimited
+        self.effort_limit = np.array(model.effortLimit, dtype=float).copy()
+        self.effort_limit[self.effort_limit <= 0.0] = np.inf
+        self.velocity_limit = np.array(model.velocityLimit, dtype=float).copy()
+        self.velocity_limit[self.velocity_limit <= 0.0] = np.inf
+        self.damping = np.array(model.damping, dtype=float).copy()
+        self.coulomb_friction = np.array(model.friction, dtype=float).copy()
+        self.has_friction = bool(np.any(self.damping) or np.any(self.coulomb_friction))
+        self.gravity = float(-model.gravity.linear[2])
+        for arr in (
+            self.lower_position_limit,
+            self.upper_position_limit,
+            self.effort_limit,
+            self.velocity_limit,
+            self.damping,
+            self.coulomb_friction,
+        ):
+            arr.setflags(write=False)
+
+    # ------------------------------------------------------------------ helpers
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nv={self.nv}, joints={list(self.joint_names)})"
+
+    def joint_index(self, joint: int | str) -> int:
+        """Index (into a joint vector) of a joint given by name or index.
+
+        Raises:
+            JointNotFoundError: no such joint; the message lists the valid names.
+        """
+        if isinstance(joint, (int, np.integer)) and not isinstance(joint, bool):
+            if 0 <= int(joint) < self.nv:
+                return int(joint)
+            raise JointNotFoundError(joint, self.joint_names, f"index must be in [0, {self.nv})")
+        if isinstance(joint, str):
+            try:
+                return self.joint_names.index(joint)
+            except ValueError:
+                raise JointNotFoundError(joint, self.joint_names, f"robot {self.name!r}") from None
+        raise JointNotFoundError(joint, self.joint_names, "expected a joint name or index")
+
+    def check_vector(self, name: str, x: object) -> np.ndarray:
+        """Return ``x`` as a float vector of size ``nv``; raise on a bad size or NaN."""
+        arr = np.asarray(x, dtype=float)
+        if arr.shape != (self.nv,):
+            raise DimensionError(name, arr.shape, (self.nv,))
+        if not np.all(np.isfinite(arr)):
+            i = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise NonFiniteError(name, i, float(arr[i]), self.joint_names[i])
+        return arr
+
+    def configuration(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration (size ``nq``) for joint coordinates ``q`` (size ``nv``).
+
+        The identity (no copy) for arms without continuous joints.
+        """
+        if not self._continuous:
+            return q
+        out = np.empty(self.nq)
+        jq = 0
+        for j in list(self.model.joints)[1:]:
+            if j.shortname() in _CONTINUOUS_SHORTNAMES:
+                out[j.idx_q] = np.cos(q[j.idx_v])
+                out[j.idx_q + 1] = np.sin(q[j.idx_v])
+            else:
+                out[j.idx_q : j.idx_q + j.nq] = q[j.idx_v : j.idx_v + j.nv]
+            jq += j.nq
+        return out
+
+    def neutral(self) -> np.ndarray:
+        """Joint coordinates of Pinocchio's neutral configuration (zeros)."""
+        return np.zeros(self.nv)
+
+    # ----------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """H(q) [kg m^2], full symmetric, by CRBA."""
+        M = pin.crba(self.model, self.data, self.configuration(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) such that H' - 2C is skew-symmetric (``computeCoriolisMatrix``)."""
+        return pin.computeCoriolisMatrix(self.model, self.data, self.configuration(q), v).copy()
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """G(q) [N m], ``computeGeneralizedGravity``."""
+        return pin.computeGeneralizedGravity(self.model, self.data, self.configuration(q)).copy()
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) v + G(q) [N m], ``nonLinearEffects``."""
+        return pin.nonLinearEffects(self.model, self.data, self.configuration(q), v).copy()
+
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Inverse dynamics H a + C v + G [N m] (friction excluded)."""
+        return pin.rnea(self.model, self.data, self.configuration(q), v, a).copy()
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Joint accelerations for torque ``tau`` (friction excluded), by ABA."""
+        return pin.aba(self.model, self.data, self.configuration(q), v, tau).copy()
+
+    def friction(self, v: np.ndarray) -> np.ndarray:
+        """F(v) = damping v + coulomb sgn(v) [N m], from the URDF ``<dynamics>``."""
+        return self.damping * v + self.coulomb_friction * np.sign(v)
+
+    # ------------------------------------------------------------------ summary
+    def summary(self) -> str:
+        """A human-readable table of the joints and their limits."""
+        lines = [
+            f"robot {self.name!r} from {self.urdf_path}",
+            f"  {self.nv} degrees of freedom, gravity {self.gravity:g} m/s^2 along -z, "
+            f"total mass {sum(i.mass for i in self.model.inertias):.4g} kg",
+            f"  {'joint':<22}{'lower':>10}{'upper':>10}{'effort':>10}{'velocity':>10}"
+            f"{'damping':>10}{'coulomb':>10}",
+        ]
+        for i, n in enumerate(self.joint_names):
+            lines.append(
+                f"  {n:<22}{self.lower_position_limit[i]:>10.4g}{self.upper_position_limit[i]:>10.4g}"
+                f"{self.effort_limit[i]:>10.4g}{self.velocity_limit[i]:>10.4g}"
+                f"{self.damping[i]:>10.4g}{self.coulomb_friction[i]:>10.4g}"
+            )
+        return "\n".join(lines)
+
+    def visual_model(self) -> pin.GeometryModel:
+        """Load the visual geometry (meshes) on demand, for a viewer."""
+        full = pin.buildModelFromUrdf(str(self.urdf_path))
+        geom = pin.buildGeomFromUrdf(
+            full, str(self.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(self.package_dirs)
+        )
+        if full.nv == self.nv:
+            return geom
+        locked = [full.getJointId(n) for n in full.names[1:] if n not in self.joint_names]
+        _, reduced_geom = pin.buildReducedModel(full, geom, locked, pin.neutral(full))
+        return reduced_geom
+
+
+def _resolve_source(source: str | Path) -> tuple[Path, str, tuple[str, ...], list[str]]:
+    """Map a name or path to (urdf file, name, preset locked joints, package dirs)."""
+    if isinstance(source, str) and source in BUNDLED_ROBOTS:
+        preset = BUNDLED_ROBOTS[source]
+        if preset.origin == "bundled":
+            path = _bundled_path(preset.relative_path)
+            return path, source, preset.locked, [str(path.parent)]
+        share = example_robot_data_dir()
+        path = share / "example-robot-data" / "robots" / preset.relative_path
+        return path, source, preset.locked, [str(share)]
+    path = Path(source)
+    if path.suffix.lower() != ".urdf" and not path.exists():
+        raise UrdfError(
+            str(source),
+            "is neither a .urdf file nor a known robot name; known names are: "
+            + ", ".join(BUNDLED_ROBOTS),
+        )
+    return path, "", (), [str(path.parent.resolve())]
+
+
+def load_robot(
+    source: str | Path,
+    *,
+    locked_joints: Iterable[str] | Mapping[str, float] = (),
+    gravity: float | None = None,
+    package_dirs: Sequence[str | Path] = (),
+) -> Robot:
+    """Load a fixed-base arm from a URDF file or by name.
+
+    Args:
+        source: a path to a ``.urdf`` file, or a robot name: ``"two_link"`` (the
+            bundled paper arm), ``"panda"`` (fingers locked), ``"ur3"``,
+            ``"ur5"``, ``"ur10"``, ``"z1"``, ``"double_pendulum"``
+            (example-robot-data).
+        locked_joints: joints to remove from the model, by name; a sequence
+            locks them at 0, a mapping ``{name: position}`` at the given
+            position [rad or m]. Added to a preset's own locked joints.
+        gravity: magnitude of gravity along -z [m/s^2]; ``None`` keeps
+            Pinocchio's 9.81. The paper uses 9.8.
+        package_dirs: extra folders to resolve ``package://`` mesh URIs.
+
+    Returns:
+        A :class:`Robot`.
+
+    Raises:
+        UrdfError: the file is missing or invalid (the message names the file,
+            line and element at fault).
+        UnsupportedJointError: a joint type ftc_pin does not support.
+        JointNotFoundError: a name in ``locked_joints`` is not a joint of the URDF.
+    """
+    path, name, preset_locked, pkg = _resolve_source(source)
+    pkg = pkg + [str(p) for p in package_dirs]
+    requested = list(locked_joints) if not isinstance(locked_joints, str) else [locked_joints]
+    summary = check_urdf(path, locked=(*preset_locked, *requested))
+    warn_missing_meshes(summary, pkg)
+    try:
+        model = pin.buildModelFromXML(summary.xml)
+    except (RuntimeError, ValueError) as exc:  # pragma: no cover - pre-check catches known cases
+        raise UrdfError(path, f"Pinocchio could not build a model: {exc}") from None
+    if gravity is not None:
+        g = float(gravity)
+        if not np.isfinite(g) or g < 0.0:
+            raise UrdfError(path, f"gravity = {gravity!r}: expected a finite magnitude >= 0 m/s^2")
+        model.gravity.linear = np.array([0.0, 0.0, -g])
+
+    if isinstance(locked_joints, Mapping):
+        lock = {**dict.fromkeys(preset_locked, 0.0), **{k: float(v) for k, v in locked_joints.items()}}
+    else:
+        if isinstance(locked_joints, str):
+            locked_joints = (locked_joints,)
+        lock = dict.fromkeys((*preset_locked, *locked_joints), 0.0)
+    if lock:
+        movable = list(summary.movable_joints)
+        q_ref = pin.neutral(model)
+        ids = []
+        for jname, pos in lock.items():
+            if jname not in movable:
+                raise JointNotFoundError(jname, movable, f"locked_joints of {path}")
+            jid = model.getJointId(jname)
+            joint = model.joints[jid]
+            if joint.nq == 2 and joint.nv == 1:  # continuous
+                q_ref[joint.idx_q : joint.idx_q + 2] = (np.cos(pos), np.sin(pos))
+            else:
+                q_ref[joint.idx_q] = pos
+            ids.append(jid)
+        if len(ids) == len(movable):
+            raise UrdfError(
+                path, "locked_joints locks every movable joint; nothing would be left to control"
+            )
+        model = pin.buildReducedModel(model, ids, q_ref)
+    return Robot(
+        model,
+        name=name or summary.robot_name,
+        urdf_path=path,
+        package_dirs=pkg,
+        summary=summary,
+    )

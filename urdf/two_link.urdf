@@ -1,0 +1,1 @@
+../src/ftc_pin/urdf/two_link.urdf
