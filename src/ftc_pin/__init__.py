@@ -7,6 +7,8 @@ faults (:mod:`ftc_pin.faults`) sit between controller and plant; the simulator
 :mod:`ftc_pin.metrics` and :mod:`ftc_pin.plotting`.
 """
 
+from .controller import AdaptiveDSMC
+from .disturbances import FunctionDisturbance, SinusoidalVelocityDisturbance
 from .exceptions import (
     DimensionError,
     DivergenceError,
@@ -18,21 +20,48 @@ from .exceptions import (
     UnsupportedJointError,
     UrdfError,
 )
+from .faults import (
+    BiasActuator,
+    Intermittent,
+    LockedJoint,
+    LossOfEffectiveness,
+    Ramp,
+    Step,
+    StuckActuator,
+)
+from .gains import DSMCGains
+from .references import MinimumJerk, Sinusoid
 from .robot import Robot, load_robot
+from .simulate import SimulationResult, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AdaptiveDSMC",
+    "BiasActuator",
+    "DSMCGains",
     "DimensionError",
     "DivergenceError",
     "FaultError",
     "FtcPinError",
+    "FunctionDisturbance",
     "GainError",
+    "Intermittent",
     "JointNotFoundError",
+    "LockedJoint",
+    "LossOfEffectiveness",
+    "MinimumJerk",
     "NonFiniteError",
+    "Ramp",
     "Robot",
+    "SimulationResult",
+    "Sinusoid",
+    "SinusoidalVelocityDisturbance",
+    "Step",
+    "StuckActuator",
     "UnsupportedJointError",
     "UrdfError",
     "__version__",
     "load_robot",
+    "simulate",
 ]

@@ -16,6 +16,23 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import ReproductionSettings, reproduce, summary_text
+
+    settings = ReproductionSettings(dt=args.dt, substeps=args.substeps)
+    rep = reproduce(
+        args.out,
+        settings,
+        workers=args.workers,
+        check_dt=args.check_dt,
+        figures=not args.no_figures,
+        doc=args.doc,
+        progress=None,
+    )
+    print(summary_text(rep))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftc-pin", description="Fault-tolerant control of robot manipulators on Pinocchio."
@@ -30,6 +47,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--gravity", type=float, default=None, help="gravity along -z [m/s^2]")
     p.set_defaults(func=_info)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's four cases (printed and documented gains), write Table 1 and figures",
+    )
+    p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
+    p.add_argument("--dt", type=float, default=1e-4, help="control period [s] (default: 1e-4)")
+    p.add_argument("--substeps", type=int, default=1, help="plant steps per control period")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--check-dt", action="store_true", help="also run the documented gains at dt/2")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--doc", default=None, help="also write the Markdown page to this path")
+    p.set_defaults(func=_reproduce)
     return parser
 
 

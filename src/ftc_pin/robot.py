@@ -166,6 +166,13 @@ class Robot:
             arr.setflags(write=False)
 
     # ------------------------------------------------------------------ helpers
+    def __reduce__(self):
+        """Pickle as the arguments of :func:`load_robot` (for process pools)."""
+        args = getattr(self, "_load_args", None)
+        if args is None:
+            raise TypeError("only robots made by load_robot can be pickled")
+        return (_reload, args)
+
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, joints={list(self.joint_names)})"
 
@@ -220,9 +227,8 @@ class Robot:
 
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """H(q) [kg m^2], full symmetric, by CRBA."""
-        M = pin.crba(self.model, self.data, self.configuration(q))
-        return np.triu(M) + np.triu(M, 1).T
+        """H(q) [kg m^2], full symmetric, by CRBA (pin >= 4.1 fills both triangles)."""
+        return pin.crba(self.model, self.data, self.configuration(q)).copy()
 
     def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """C(q, v) such that H' - 2C is skew-symmetric (``computeCoriolisMatrix``)."""
@@ -369,10 +375,17 @@ def load_robot(
                 path, "locked_joints locks every movable joint; nothing would be left to control"
             )
         model = pin.buildReducedModel(model, ids, q_ref)
-    return Robot(
+    robot = Robot(
         model,
         name=name or summary.robot_name,
         urdf_path=path,
         package_dirs=pkg,
         summary=summary,
     )
+    extra_locks = {k: v for k, v in lock.items() if k not in preset_locked or v != 0.0}
+    robot._load_args = (str(source), extra_locks, gravity, tuple(str(p) for p in package_dirs))
+    return robot
+
+
+def _reload(source: str, locks: dict[str, float], gravity: float | None, pkg: tuple[str, ...]):
+    return load_robot(source, locked_joints=locks, gravity=gravity, package_dirs=pkg)

@@ -1,0 +1,177 @@
+"""Reference trajectories: position, velocity and acceleration at time t."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import FaultError
+
+__all__ = ["MinimumJerk", "Reference", "Sinusoid"]
+
+
+def _vec(name: str, x: float | Sequence[float], n: int | None = None) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(x, dtype=float))
+    if arr.ndim != 1 or (n is not None and arr.size not in (1, n)):
+        raise FaultError(f"{name} has shape {np.shape(x)}; expected a scalar or {n} values")
+    if not np.all(np.isfinite(arr)):
+        raise FaultError(f"{name} = {x!r}: expected finite values")
+    return arr
+
+
+class Reference:
+    """Base class: ``evaluate(t) -> (q_d, q_d', q_d'')``, each of size ``n``."""
+
+    n: int
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+        raise NotImplementedError
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference at every time in ``t`` (shape (N,)): three arrays of shape (N, n).
+
+        Subclasses override this with a vectorised form; the simulator samples
+        the whole reference once before the run.
+        """
+        rows = [self.evaluate(float(tk)) for tk in t]
+        return tuple(np.array([r[i] for r in rows]).reshape(len(t), self.n) for i in range(3))
+
+    @property
+    def period(self) -> float | None:
+        """The period [s] if the reference is periodic, else None."""
+        return None
+
+
+@dataclass(frozen=True, init=False)
+class Sinusoid(Reference):
+    """q_d,i(t) = offset_i + amplitude_i sin(2 pi frequency_i t + phase_i).
+
+    Args:
+        amplitude: [rad] per joint (or one value).
+        frequency: [Hz] per joint (or one value).
+        phase: [rad] per joint (or one value).
+        offset: [rad] per joint (or one value).
+        n: number of joints (deduced from the longest argument when omitted).
+    """
+
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+    offset: np.ndarray
+    n: int
+
+    def __init__(
+        self,
+        amplitude: float | Sequence[float],
+        frequency: float | Sequence[float],
+        phase: float | Sequence[float] = 0.0,
+        offset: float | Sequence[float] = 0.0,
+        n: int | None = None,
+    ) -> None:
+        args = {"amplitude": amplitude, "frequency": frequency, "phase": phase, "offset": offset}
+        arrs = {k: _vec(k, v) for k, v in args.items()}
+        size = n if n is not None else max(a.size for a in arrs.values())
+        for k, a in arrs.items():
+            if a.size not in (1, size):
+                raise FaultError(f"Sinusoid {k} has {a.size} values; expected 1 or {size}")
+            a = np.broadcast_to(a, (size,)).copy()
+            a.setflags(write=False)
+            object.__setattr__(self, k, a)
+        if np.any(self.frequency < 0):
+            raise FaultError(f"Sinusoid frequency = {frequency!r}: expected values >= 0 Hz")
+        object.__setattr__(self, "n", int(size))
+        object.__setattr__(self, "_w", 2.0 * math.pi * self.frequency)
+
+    @classmethod
+    def paper(cls) -> Sinusoid:
+        """The paper's q_d1 = 0.7 sin(pi t), q_d2 = sin(pi t) [rad]."""
+        return cls(amplitude=(0.7, 1.0), frequency=0.5)
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = self._w  # type: ignore[attr-defined]
+        arg = w * t + self.phase
+        s = np.sin(arg)
+        c = np.cos(arg)
+        a = self.amplitude
+        return self.offset + a * s, a * w * c, -a * w * w * s
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.evaluate(np.asarray(t, dtype=float)[:, None])  # type: ignore[arg-type]
+
+    @property
+    def period(self) -> float | None:
+        f = self.frequency[self.frequency > 0]
+        if f.size == 0:
+            return None
+        periods = 1.0 / f
+        base = periods.max()
+        ratios = base / periods
+        if np.allclose(ratios, np.round(ratios)):
+            return float(base)
+        return None
+
+
+@dataclass(frozen=True, init=False)
+class MinimumJerk(Reference):
+    """Quintic (minimum-jerk) point-to-point motion from ``start`` to ``goal``.
+
+    Rest to rest: zero velocity and acceleration at both ends; holds ``start``
+    before ``t0`` and ``goal`` after ``t0 + duration``.
+
+    Args:
+        start, goal: joint positions [rad or m].
+        duration: motion time [s] > 0.
+        t0: start time [s].
+    """
+
+    start: np.ndarray
+    goal: np.ndarray
+    duration: float
+    t0: float
+    n: int
+
+    def __init__(
+        self,
+        start: Sequence[float],
+        goal: Sequence[float],
+        duration: float,
+        t0: float = 0.0,
+    ) -> None:
+        s = _vec("start", start)
+        g = _vec("goal", goal)
+        if s.shape != g.shape:
+            raise FaultError(f"start has {s.size} values and goal {g.size}; expected the same")
+        if not (math.isfinite(duration) and duration > 0):
+            raise FaultError(f"duration = {duration!r}: expected a duration > 0 s")
+        if not math.isfinite(t0):
+            raise FaultError(f"t0 = {t0!r}: expected a finite time")
+        s.setflags(write=False)
+        g.setflags(write=False)
+        object.__setattr__(self, "start", s)
+        object.__setattr__(self, "goal", g)
+        object.__setattr__(self, "duration", float(duration))
+        object.__setattr__(self, "t0", float(t0))
+        object.__setattr__(self, "n", int(s.size))
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        T = self.duration
+        tau = np.clip((t - self.t0) / T, 0.0, 1.0)
+        d = self.goal - self.start
+        p = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        dp = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+        ddp = (60 * tau - 180 * tau**2 + 120 * tau**3) / (T * T)
+        return self.start + d * p, d * dp, d * ddp
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.evaluate(np.asarray(t, dtype=float)[:, None])  # type: ignore[arg-type]
+
+    def peak_velocity(self) -> np.ndarray:
+        """Largest |q_d'| per joint [rad/s]: 1.875 |goal - start| / duration."""
+        return 1.875 * np.abs(self.goal - self.start) / self.duration
+
+    def peak_acceleration(self) -> np.ndarray:
+        """Largest |q_d''| per joint [rad/s^2]: 5.7735 |goal - start| / duration^2."""
+        return 10.0 / math.sqrt(3.0) * np.abs(self.goal - self.start) / self.duration**2
