@@ -25,6 +25,7 @@ errors, not the estimates. H, C, G come from Pinocchio (CRBA,
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -95,6 +96,7 @@ class AdaptiveDSMC:
         self.clip_to_effort = bool(clip_to_effort)
         self.dead_zone: DeadZoneNorm = dead_zone
         self._n = robot.nv
+        self._shape = (robot.nv,)
         self._l = gains.l_vector(self._n)
         self._model = robot.model
         self._data = robot.model.createData()
@@ -155,44 +157,60 @@ class AdaptiveDSMC:
             DimensionError: a vector of the wrong size.
             NonFiniteError: NaN or infinity in an input (the states are unchanged).
         """
-        n = self._n
-        for name, x in (("q", q), ("v", v), ("q_ref", q_ref), ("v_ref", v_ref), ("a_ref", a_ref)):
-            if getattr(x, "shape", None) != (n,):
-                shape = np.shape(x)
-                if shape != (n,):
-                    raise DimensionError(name, shape, (n,))
+        shp = self._shape
+        try:
+            ok = (
+                q.shape == shp
+                and v.shape == shp
+                and q_ref.shape == shp
+                and v_ref.shape == shp
+                and a_ref.shape == shp
+            )
+        except AttributeError:
+            ok = False
+        if not ok:
+            q, v, q_ref, v_ref, a_ref = self._coerce(q, v, q_ref, v_ref, a_ref)
         g = self.gains
         l = self._l
-        z = q - q_ref
         ez = v - v_ref
-        S = ez + l * z
+        S = l * (q - q_ref)
+        S += ez
         J = S + self.chi
-        sgnS = np.sign(S)
-        sgnJ = np.sign(J)
-        chi_dot = g.rho1 * np.sqrt(np.abs(S)) * sgnS - g.rho2 * np.sqrt(np.abs(J)) * sgnJ
-        f = l * ez + chi_dot - a_ref
+        # rho1 |S|^0.5 sgn S - rho2 |J|^0.5 sgn J, element-wise
+        chi_dot = np.copysign(np.sqrt(np.abs(S)), S)
+        chi_dot *= g.rho1
+        chi_dot -= g.rho2 * np.copysign(np.sqrt(np.abs(J)), J)
+        f = l * ez
+        f += chi_dot
+        f -= a_ref
 
         model, data = self._model, self._data
         qp = self._config(q)
         H = pin.crba(model, data, qp)
         C = pin.computeCoriolisMatrix(model, data, qp, v)
         G = pin.computeGeneralizedGravity(model, data, qp)
-        # w = g + H f + C J with g = -C v - G - F
-        w = H @ f + C @ (J - v) - G
+        # w = g + H f + C J with g = -C q' - G - F
+        w = H @ f
+        w += C @ (J - v)
+        w -= G
         if self._friction:
             w -= self.robot.friction(v)
-        delta = np.abs(w).max() + self.K_hat + g.eps
-        gain = (self.xi_hat - 1.0) * delta + self.K_hat  # gamma + K_hat
+        K_hat = self.K_hat
+        delta = max(map(abs, w.tolist())) + K_hat + g.eps
+        gain = (self.xi_hat - 1.0) * delta + K_hat  # gamma + K_hat
         if self.boundary_layer is None:
-            switch = sgnJ
+            tau = np.sign(J)
         else:
-            switch = np.clip(J / self.boundary_layer, -1.0, 1.0)
-        tau = -w - gain * switch
+            tau = J / self.boundary_layer
+            np.clip(tau, -1.0, 1.0, out=tau)
+        tau *= gain
+        tau += w
+        np.negative(tau, out=tau)  # tau = -w - (gamma + K_hat) sgn(J)
         if self.clip_to_effort:
             lim = self.robot.effort_limit
             np.clip(tau, -lim, lim, out=tau)
 
-        if not np.isfinite(tau).all() or not np.isfinite(chi_dot).all():
+        if not tau @ tau < math.inf:  # NaN or inf anywhere (NaN compares False)
             self._diagnose(q, v, q_ref, v_ref, a_ref)
             raise FtcPinError(
                 f"AdaptiveDSMC produced a non-finite torque at t = {self.time:.6g} s from finite "
@@ -200,23 +218,29 @@ class AdaptiveDSMC:
             )
 
         # dead zones (39)-(40) and explicit Euler
-        absJ = np.abs(J)
-        if self.dead_zone == "inf":
-            size = absJ.max()
-        elif self.dead_zone == "1":
-            size = absJ.sum()
-        else:
-            size = absJ.min()
-        sumJ = absJ.sum()
+        absJ = np.abs(J).tolist()
+        sumJ = sum(absJ)
+        dz = self.dead_zone
+        size = max(absJ) if dz == "inf" else (sumJ if dz == "1" else min(absJ))
         dt = self.dt
         if size >= g.lambda1:
-            self.K_hat += dt * g.mu * sumJ
+            self.K_hat = K_hat + dt * g.mu * sumJ
         if size >= g.lambda2:
             self.xi_hat += dt * g.beta * delta * sumJ
         self.chi += dt * chi_dot
         self._steps += 1
         self.time = self._steps * dt
         return tau
+
+    def _coerce(self, *vectors: object) -> tuple[np.ndarray, ...]:
+        names = ("q", "v", "q_ref", "v_ref", "a_ref")
+        out = []
+        for name, x in zip(names, vectors):
+            arr = np.asarray(x, dtype=float)
+            if arr.shape != self._shape:
+                raise DimensionError(name, arr.shape, self._shape)
+            out.append(arr)
+        return tuple(out)
 
     def _diagnose(self, *vectors: np.ndarray) -> None:
         names = ("q", "v", "q_ref", "v_ref", "a_ref")
