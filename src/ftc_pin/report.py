@@ -87,8 +87,14 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         "- **never**: the band is not entered for good before the end of the run; "
         "**0.00**: the fault never pushed the link out of the band.",
         "",
-        "The definitions and bands were fixed before the gains were tuned and are applied "
-        "unchanged to both gain sets (`ftc_pin.metrics`).",
+        "The position and speed bands were fixed before the documented gains were chosen. "
+        "The torque criterion was first run with a 50 ms window over all samples; two "
+        "defects showed on the documented gains' case 1: the last samples' truncated "
+        "window biased the steady profile, and the slow wander of a 50 ms mean of the "
+        "chattering torque (1.75 N m on link 2, against a 1.7 N m band) flagged an "
+        "already settled link. The window became 100 ms and the truncated samples are "
+        "left out. Every definition is applied unchanged to both gain sets "
+        "(`ftc_pin.metrics`).",
         "",
         "## Table 1: paper claim, printed gains, documented gains",
         "",
