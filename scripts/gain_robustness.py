@@ -44,8 +44,13 @@ def variants() -> list[tuple[str, DSMCGains, float]]:
         for f in factors:
             out.append((f"{name} x {f:g}", BASE.replace(**{name: getattr(BASE, name) * f}), dt))
     for f in (0.5, 2.0):
-        out.append((f"lambda1, lambda2 x {f:g}",
-                    BASE.replace(lambda1=BASE.lambda1 * f, lambda2=BASE.lambda2 * f), dt))
+        out.append(
+            (
+                f"lambda1, lambda2 x {f:g}",
+                BASE.replace(lambda1=BASE.lambda1 * f, lambda2=BASE.lambda2 * f),
+                dt,
+            )
+        )
     for d in (2e-4, 5e-5, 2.5e-5):
         out.append((f"dt = {d:g} s", BASE, d))
     return out

@@ -30,7 +30,8 @@ class ReferenceDSMC:
         J = S + self.chi
         chi_dot = np.array(
             [
-                g.rho1 * abs(S[i]) ** 0.5 * np.sign(S[i]) - g.rho2 * abs(J[i]) ** 0.5 * np.sign(J[i])
+                g.rho1 * abs(S[i]) ** 0.5 * np.sign(S[i])
+                - g.rho2 * abs(J[i]) ** 0.5 * np.sign(J[i])
                 for i in range(2)
             ]
         )
@@ -51,8 +52,9 @@ class ReferenceDSMC:
         return tau
 
 
-GAINS = DSMCGains(l=(2.0, 3.0), rho1=2.0, rho2=5.0, mu=0.5, beta=0.1, eps=1.0,
-                  lambda1=0.05, lambda2=0.08)
+GAINS = DSMCGains(
+    l=(2.0, 3.0), rho1=2.0, rho2=5.0, mu=0.5, beta=0.1, eps=1.0, lambda1=0.05, lambda2=0.08
+)
 
 
 @pytest.mark.parametrize("dead_zone", ["inf", "1", "all"])
@@ -63,8 +65,9 @@ def test_matches_plain_closed_form_law(two_link, rng, dead_zone, phi):
     ref = ReferenceDSMC(GAINS, dt, dead_zone, phi)
     for _ in range(300):
         q, v, qd, vd, ad = (rng.uniform(-2, 2, 2) for _ in range(5))
-        np.testing.assert_allclose(ctrl.update(q, v, qd, vd, ad), ref.update(q, v, qd, vd, ad),
-                                   rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(
+            ctrl.update(q, v, qd, vd, ad), ref.update(q, v, qd, vd, ad), rtol=1e-12, atol=1e-10
+        )
         np.testing.assert_allclose(ctrl.chi, ref.chi, rtol=1e-12, atol=1e-14)
         assert ctrl.K_hat == pytest.approx(ref.K_hat, rel=1e-12)
         assert ctrl.xi_hat == pytest.approx(ref.xi_hat, rel=1e-12)
@@ -150,7 +153,15 @@ def test_bad_controller_options(two_link):
 def test_paper_preset_is_exactly_as_printed():
     g = DSMCGains.paper()
     assert (g.l, g.rho1, g.rho2, g.mu, g.beta, g.eps, g.lambda1, g.lambda2) == (
-        0.001, 0.3, 5.0, 0.5, 0.1, 1.0, 0.05, 0.05)
+        0.001,
+        0.3,
+        5.0,
+        0.5,
+        0.1,
+        1.0,
+        0.05,
+        0.05,
+    )
     assert (g.K0, g.xi0) == (0.0, 1.0)
 
 

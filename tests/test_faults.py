@@ -38,7 +38,15 @@ def test_schedules():
     assert [r.activation(t) for t in (1.0, 2.0, 3.0, 6.0, 9.0)] == [0.0, 0.0, 0.25, 1.0, 1.0]
     s = Intermittent(start=1.0, on=0.5, off=1.5, stop=6.0)
     assert [s.activation(t) for t in (0.9, 1.0, 1.4, 1.6, 3.0, 3.49, 3.5, 6.0)] == [
-        0, 1, 1, 0, 1, 1, 0, 0]
+        0,
+        1,
+        1,
+        0,
+        1,
+        1,
+        0,
+        0,
+    ]
     with pytest.raises(FaultError, match="Ramp.duration"):
         Ramp(1.0, 0.0)
     with pytest.raises(FaultError, match="Intermittent.on"):
@@ -65,8 +73,16 @@ def test_stuck_and_bias():
 
 def _run(robot, faults, duration=1.0, dt=1e-3, **kw):
     ctrl = AdaptiveDSMC(robot, DSMCGains.two_link_tuned(), dt)
-    return simulate(robot, ctrl, Sinusoid.paper(), duration=duration, dt=dt, faults=faults,
-                    disturbance=SinusoidalVelocityDisturbance(), **kw)
+    return simulate(
+        robot,
+        ctrl,
+        Sinusoid.paper(),
+        duration=duration,
+        dt=dt,
+        faults=faults,
+        disturbance=SinusoidalVelocityDisturbance(),
+        **kw,
+    )
 
 
 def test_factor_one_changes_nothing_bit_for_bit(two_link):
@@ -77,12 +93,16 @@ def test_factor_one_changes_nothing_bit_for_bit(two_link):
 
 
 def test_faults_compose_in_order(two_link):
-    res = _run(two_link, [
-        LossOfEffectiveness("joint1", schedule=Step(0.5), factor=0.5),
-        BiasActuator("joint1", schedule=Step(0.5), bias=1.0),
-        LossOfEffectiveness("joint2", schedule=Step(0.5), factor=0.2),
-        LossOfEffectiveness("joint2", schedule=Step(0.5), factor=0.5),
-    ], duration=1.0)
+    res = _run(
+        two_link,
+        [
+            LossOfEffectiveness("joint1", schedule=Step(0.5), factor=0.5),
+            BiasActuator("joint1", schedule=Step(0.5), bias=1.0),
+            LossOfEffectiveness("joint2", schedule=Step(0.5), factor=0.2),
+            LossOfEffectiveness("joint2", schedule=Step(0.5), factor=0.5),
+        ],
+        duration=1.0,
+    )
     k = res.t >= 0.5
     np.testing.assert_allclose(res.tau_applied[k, 0], 0.5 * res.tau_cmd[k, 0] + 1.0, rtol=1e-15)
     np.testing.assert_allclose(res.tau_applied[k, 1], 0.1 * res.tau_cmd[k, 1], rtol=1e-15)
@@ -112,8 +132,10 @@ def test_user_disturbance_is_checked(two_link):
 
 
 def test_references_derivatives_are_consistent():
-    for ref in (Sinusoid(amplitude=(0.7, 1.0), frequency=(0.5, 1.0), phase=0.3, offset=(0.1, 0)),
-                MinimumJerk([0.0, 1.0], [1.0, -0.5], duration=2.0, t0=0.5)):
+    for ref in (
+        Sinusoid(amplitude=(0.7, 1.0), frequency=(0.5, 1.0), phase=0.3, offset=(0.1, 0)),
+        MinimumJerk([0.0, 1.0], [1.0, -0.5], duration=2.0, t0=0.5),
+    ):
         h = 1e-6
         for t in np.linspace(0.1, 2.4, 13):
             q0, v0, a0 = ref.evaluate(t)

@@ -64,11 +64,29 @@ def test_paper_law_on_panda_recovers_from_half_effectiveness_on_joint2(panda):
     dt = 2e-5
     ref = Sinusoid(amplitude=0.2, frequency=0.25, offset=PANDA_HOME, n=7)
     ctrl = AdaptiveDSMC(panda, DSMCGains.two_link_tuned(), dt)
-    res = simulate(panda, ctrl, ref, duration=3.0, dt=dt,
-                   faults=[LossOfEffectiveness("panda_joint2", schedule=Step(1.0), factor=0.5)],
-                   disturbance=SinusoidalVelocityDisturbance(0.2), q0=PANDA_HOME,
-                   v0=ref.evaluate(0.0)[1])
+    res = simulate(
+        panda,
+        ctrl,
+        ref,
+        duration=3.0,
+        dt=dt,
+        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(1.0), factor=0.5)],
+        disturbance=SinusoidalVelocityDisturbance(0.2),
+        q0=PANDA_HOME,
+        v0=ref.evaluate(0.0)[1],
+    )
     assert res.max_error(0.5, 1.0).max() < 0.005  # tracks before the fault
     assert res.max_error(1.0, 2.0)[1] > 0.1  # the fault bites
     assert res.max_error(2.9, 3.0).max() <= 0.02  # and is recovered
     assert res.controller_states["xi_hat"][-1] > 2.0  # through the fault estimate
+
+
+def test_documented_gains_track_without_fault_or_disturbance(two_link):
+    """No fault, no disturbance: |z| <= 0.02 rad and |z'| <= 0.1 rad/s from 3 s to 6 s."""
+    dt = 1e-4
+    ctrl = AdaptiveDSMC(two_link, DSMCGains.two_link_tuned(), dt)
+    res = simulate(two_link, ctrl, Sinusoid.paper(), duration=6.0, dt=dt)
+    k = res.t >= 3.0
+    assert np.abs(res.z[k]).max() <= DEFAULT_POSITION_BAND
+    assert np.abs(res.z_dot[k]).max() <= DEFAULT_SPEED_BAND
+    assert np.abs(res.z[res.t < 1.0]).max() > 0.1  # it did start off the reference

@@ -15,8 +15,20 @@ def test_reproduce_command_writes_table_json_and_doc(tmp_path, capsys):
     # at dt = 1e-3 s the documented gains chatter into divergence: the table must say so
     out = tmp_path / "rep"
     doc = tmp_path / "docs" / "reproduction.md"
-    rc = main(["reproduce", "--dt", "1e-3", "--out", str(out), "--workers", "2",
-               "--no-figures", "--doc", str(doc)])
+    rc = main(
+        [
+            "reproduce",
+            "--dt",
+            "1e-3",
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--no-figures",
+            "--doc",
+            str(doc),
+        ]
+    )
     assert rc == 0
     printed = capsys.readouterr().out
     assert "| case | link | quantity | paper claim [s]" in printed
@@ -29,8 +41,11 @@ def test_reproduce_command_writes_table_json_and_doc(tmp_path, capsys):
         if r["diverged"]:
             assert "diverged at t =" in r["diverged"]
         else:
-            assert all(v is None or isinstance(v, (int, float, str)) for t in r["times"].values()
-                       for v in t)
+            assert all(
+                v is None or isinstance(v, (int, float, str))
+                for t in r["times"].values()
+                for v in t
+            )
     md = (out / "table1.md").read_text()
     assert "## Table 1" in md and "printed" in md
     text = doc.read_text()
@@ -47,11 +62,20 @@ def test_info_command(capsys):
 def test_figures_render(two_link, tmp_path):
     dt = 1e-3
     ctrl = AdaptiveDSMC(two_link, DSMCGains.two_link_tuned(), dt)
-    res = simulate(two_link, ctrl, Sinusoid.paper(), duration=1.0, dt=dt,
-                   faults=[LossOfEffectiveness(1, schedule=Step(0.5), factor=0.5)])
-    for fig in (plot_tracking(res, labels=["a"]), plot_torques([res, res], labels=["a", "b"]),
-                plot_estimates([res], labels=["a"]), plot_errors([res], labels=["a"],
-                                                                 position_band=0.02)):
+    res = simulate(
+        two_link,
+        ctrl,
+        Sinusoid.paper(),
+        duration=1.0,
+        dt=dt,
+        faults=[LossOfEffectiveness(1, schedule=Step(0.5), factor=0.5)],
+    )
+    for fig in (
+        plot_tracking(res, labels=["a"]),
+        plot_torques([res, res], labels=["a", "b"]),
+        plot_estimates([res], labels=["a"]),
+        plot_errors([res], labels=["a"], position_band=0.02),
+    ):
         p = tmp_path / "f.png"
         fig.savefig(p)
         assert p.stat().st_size > 10_000

@@ -49,8 +49,15 @@ def energy(robot, q, v):
 @pytest.mark.parametrize("integrator, tol", [("rk4", 1e-7), ("semi_implicit_euler", 2e-2)])
 def test_free_swing_conserves_energy(two_link, integrator, tol):
     dt = 1e-3
-    res = simulate(two_link, ZeroTorque(two_link, dt), Sinusoid(0.0, 0.0, n=2), duration=2.0,
-                   dt=dt, q0=np.array([0.5, -0.3]), integrator=integrator)
+    res = simulate(
+        two_link,
+        ZeroTorque(two_link, dt),
+        Sinusoid(0.0, 0.0, n=2),
+        duration=2.0,
+        dt=dt,
+        q0=np.array([0.5, -0.3]),
+        integrator=integrator,
+    )
     e = np.array([energy(two_link, q, v) for q, v in zip(res.q, res.v)])
     assert np.ptp(e) / abs(e[0]) < tol
     assert np.abs(res.v).max() > 1.0  # it did swing
@@ -58,17 +65,34 @@ def test_free_swing_conserves_energy(two_link, integrator, tol):
 
 def test_substeps_converge_to_the_same_trajectory(two_link):
     dt = 1e-3
-    a = simulate(two_link, ZeroTorque(two_link, dt), Sinusoid(0.0, 0.0, n=2), duration=1.0,
-                 dt=dt, q0=np.array([0.5, -0.3]), substeps=1)
-    b = simulate(two_link, ZeroTorque(two_link, dt), Sinusoid(0.0, 0.0, n=2), duration=1.0,
-                 dt=dt, q0=np.array([0.5, -0.3]), substeps=4)
+    a = simulate(
+        two_link,
+        ZeroTorque(two_link, dt),
+        Sinusoid(0.0, 0.0, n=2),
+        duration=1.0,
+        dt=dt,
+        q0=np.array([0.5, -0.3]),
+        substeps=1,
+    )
+    b = simulate(
+        two_link,
+        ZeroTorque(two_link, dt),
+        Sinusoid(0.0, 0.0, n=2),
+        duration=1.0,
+        dt=dt,
+        q0=np.array([0.5, -0.3]),
+        substeps=4,
+    )
     np.testing.assert_allclose(a.q, b.q, atol=1e-9)
 
 
 def test_divergence_raises_with_time_and_joint(two_link):
     dt = 1e-3
-    with pytest.raises(DivergenceError, match=r"diverged at t = [\d.]+ s \(step \d+\): v of joint "
-                                               r"'joint\d'") as exc:
+    with pytest.raises(
+        DivergenceError,
+        match=r"diverged at t = [\d.]+ s \(step \d+\): v of joint "
+        r"'joint\d'",
+    ) as exc:
         simulate(two_link, Exploding(two_link, dt), Sinusoid(0.0, 0.0, n=2), duration=5.0, dt=dt)
     assert 0.0 < exc.value.time < 5.0 and exc.value.joint in two_link.joint_names
 
@@ -76,8 +100,9 @@ def test_divergence_raises_with_time_and_joint(two_link):
 def test_nan_initial_state_is_refused(two_link):
     ctrl = AdaptiveDSMC(two_link, DSMCGains.two_link_tuned(), 1e-3)
     with pytest.raises(NonFiniteError, match=r"q0 is not finite at joint 'joint1'"):
-        simulate(two_link, ctrl, Sinusoid.paper(), duration=1.0, dt=1e-3,
-                 q0=np.array([np.nan, 0.0]))
+        simulate(
+            two_link, ctrl, Sinusoid.paper(), duration=1.0, dt=1e-3, q0=np.array([np.nan, 0.0])
+        )
 
 
 def test_mismatched_periods_are_refused(two_link):
@@ -102,8 +127,15 @@ def test_result_arrays_are_read_only_and_consistent(two_link):
 def test_metrics_on_a_known_signal(two_link):
     """Metrics against hand-computable answers on a zero-torque run with a made-up reference."""
     dt = 1e-3
-    res = simulate(two_link, ZeroTorque(two_link, dt), Sinusoid(0.0, 0.0, n=2), duration=1.0,
-                   dt=dt, q0=np.zeros(2), v0=np.zeros(2))
+    res = simulate(
+        two_link,
+        ZeroTorque(two_link, dt),
+        Sinusoid(0.0, 0.0, n=2),
+        duration=1.0,
+        dt=dt,
+        q0=np.zeros(2),
+        v0=np.zeros(2),
+    )
     # arm falls from horizontal: the error grows, so it never settles into a tight band
     assert math.isinf(settling_time(res, 0, position_band=1e-3))
     # and it is inside a huge band from the start

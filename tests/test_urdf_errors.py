@@ -130,13 +130,17 @@ def test_no_movable_joint(tmp_path):
 
 @pytest.mark.parametrize("jtype", ["floating", "planar", "spherical", "ball"])
 def test_unsupported_joint_type_names_the_joint(tmp_path, jtype):
-    with pytest.raises(UnsupportedJointError, match=rf"joint 'j1': type '{jtype}' is not supported"):
+    with pytest.raises(
+        UnsupportedJointError, match=rf"joint 'j1': type '{jtype}' is not supported"
+    ):
         load_robot(write(tmp_path, urdf(joint_type=jtype, limit="")))
 
 
 def test_mimic_joint_refused_unless_locked(tmp_path):
     mimic = '<mimic joint="j0" multiplier="1"/>'
-    with pytest.raises(UnsupportedJointError, match=r"joint 'j1': <mimic> joints are not supported"):
+    with pytest.raises(
+        UnsupportedJointError, match=r"joint 'j1': <mimic> joints are not supported"
+    ):
         load_robot(write(tmp_path, urdf(extra=mimic)))
 
 

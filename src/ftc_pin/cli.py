@@ -33,6 +33,37 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _animate(args: argparse.Namespace) -> int:
+    from .gains import DSMCGains
+    from .viewer import FaultViewer
+
+    if args.robot == "panda":
+        from .scenarios import panda_fault_scenario
+
+        law = args.law or "per_joint"
+        gains = DSMCGains.panda_1khz() if law == "per_joint" else DSMCGains.two_link_tuned()
+        scenario = panda_fault_scenario(dt=args.dt or 1e-3, law=law, gains=gains)
+    else:
+        from .paper import paper_scenario
+
+        gains = getattr(DSMCGains, args.gains)()
+        options = {"law": args.law} if args.law else {}
+        scenario = paper_scenario(args.case, gains, args.dt or 1e-4, **options)
+    print(f"simulating {scenario.name} ...", flush=True)
+    result = scenario.run(progress=None)
+    viewer = FaultViewer(result.robot, meshes=args.meshes)
+    path = viewer.save_html(result, args.out, fps=args.fps)
+    print(
+        f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, "
+        "press play in the Animations panel"
+    )
+    if args.view:  # pragma: no cover - interactive
+        print(f"live view at {viewer.url}")
+        viewer.play(result, speed=args.speed)
+    viewer.close()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftc-pin", description="Fault-tolerant control of robot manipulators on Pinocchio."
@@ -60,6 +91,48 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--doc", default=None, help="also write the Markdown page to this path")
     p.set_defaults(func=_reproduce)
+
+    p = sub.add_parser(
+        "animate",
+        help="simulate a faulted run and save it as a self-contained MeshCat HTML replay",
+    )
+    p.add_argument("--robot", choices=("two_link", "panda"), default="two_link")
+    p.add_argument(
+        "--case",
+        type=int,
+        default=2,
+        choices=(1, 2, 3, 4),
+        help="the paper's case, for the two-link arm (default: 2)",
+    )
+    p.add_argument(
+        "--gains",
+        choices=("two_link_tuned", "paper"),
+        default="two_link_tuned",
+        help="gains for the two-link arm",
+    )
+    p.add_argument(
+        "--law",
+        choices=("paper", "per_joint"),
+        default=None,
+        help="control law (default: paper on two_link, per_joint on panda)",
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="control period [s] (default: 1e-4 two_link, 1e-3 panda)",
+    )
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
+    p.add_argument("--out", default="replay.html", help="the HTML file to write")
+    p.add_argument(
+        "--meshes",
+        choices=("visual", "collision"),
+        default="visual",
+        help="meshes of the arm: visual (detailed) or collision (a much smaller file)",
+    )
+    p.add_argument("--view", action="store_true", help="also play it in a live MeshCat view")
+    p.add_argument("--speed", type=float, default=1.0, help="live playback speed")
+    p.set_defaults(func=_animate)
     return parser
 
 

@@ -35,10 +35,12 @@ from .exceptions import DimensionError, FtcPinError, GainError, NonFiniteError
 from .gains import DSMCGains
 from .robot import Robot
 
-__all__ = ["AdaptiveDSMC", "DeadZoneNorm"]
+__all__ = ["AdaptiveDSMC", "DeadZoneNorm", "Law"]
 
 DeadZoneNorm = Literal["inf", "1", "all"]
 _DEAD_ZONES = ("inf", "1", "all")
+Law = Literal["paper", "per_joint"]
+_LAWS = ("paper", "per_joint")
 
 
 class AdaptiveDSMC:
@@ -48,17 +50,30 @@ class AdaptiveDSMC:
         robot: the arm, from :func:`ftc_pin.load_robot`.
         gains: a :class:`DSMCGains`; e.g. ``DSMCGains.paper()``.
         dt: control period [s]; the states advance by explicit Euler over it.
-        boundary_layer: ``None`` (the paper: sgn(J)) or a width phi > 0 [rad/s]
-            to use sat(J / phi) in place of sgn(J), which reduces chattering.
-        clip_to_effort: clip the torque to the URDF effort limits (off in the paper).
+        law: ``"paper"`` (default): the paper's scalar law above. ``"per_joint"``:
+            the generalisation of ``docs/per_joint_law.md``, with one delta_i,
+            K_hat_i and xi_hat_i per joint (delta_i = |w_i| + K_hat_i + eps,
+            K_hat_i' = mu |J_i|, xi_hat_i' = beta delta_i |J_i|, each with its
+            own dead zone |J_i| >= lambda).
+        boundary_layer: ``None`` (the paper: sgn(J)), a width phi > 0 [rad/s]
+            to use sat(J / phi) in place of sgn(J), which reduces chattering,
+            or ``"auto"``: a per-joint width sized to the control period,
+            phi_i = layer_scale dt (H^-1)_ii (gamma_i + K_hat_i), so that one
+            period of switching cannot carry J_i across the layer.
+        layer_scale: the factor c of the ``"auto"`` layer (> 0.5; default 2).
+        clip_to_effort: clip the torque to the URDF effort limits (off in the
+            paper). With ``law="per_joint"`` a joint's estimates also stop
+            adapting while its torque is clipped (anti-windup).
         dead_zone: how the dead-zone condition "|J_i| >= lambda" of (39)-(40) is
-            read: ``"inf"`` adapt while max_i |J_i| >= lambda (default), ``"1"``
-            while sum_i |J_i| >= lambda, ``"all"`` while every |J_i| >= lambda.
+            read by the paper's law: ``"inf"`` adapt while max_i |J_i| >= lambda
+            (default), ``"1"`` while sum_i |J_i| >= lambda, ``"all"`` while every
+            |J_i| >= lambda. (The per-joint law reads it per joint.)
 
     Attributes:
         chi: the dynamic sliding variable chi [rad/s], shape (nv,).
-        K_hat: estimate of the disturbance bound K [N m].
-        xi_hat: estimate of xi = 1 / (1 - ||I - E||) (1 = no fault).
+        K_hat: estimate of the disturbance bound K [N m] (shape (nv,) per joint).
+        xi_hat: estimate of xi = 1 / (1 - ||I - E||), 1 = no fault (shape (nv,)
+            per joint, where it estimates 1 / e_i).
         time: controller time [s] (number of updates times dt).
     """
 
@@ -68,7 +83,9 @@ class AdaptiveDSMC:
         gains: DSMCGains,
         dt: float,
         *,
-        boundary_layer: float | None = None,
+        law: Law = "paper",
+        boundary_layer: float | Literal["auto"] | None = None,
+        layer_scale: float = 2.0,
         clip_to_effort: bool = False,
         dead_zone: DeadZoneNorm = "inf",
     ) -> None:
@@ -77,11 +94,21 @@ class AdaptiveDSMC:
         dt = float(dt)
         if not np.isfinite(dt) or dt <= 0.0:
             raise GainError("dt", dt, "a control period > 0 s")
-        if boundary_layer is not None:
-            phi = float(boundary_layer)
+        if law not in _LAWS:
+            raise GainError("law", law, f"one of {_LAWS}")
+        if boundary_layer is not None and boundary_layer != "auto":
+            try:
+                phi = float(boundary_layer)
+            except (TypeError, ValueError):
+                phi = math.nan
             if not np.isfinite(phi) or phi <= 0.0:
-                raise GainError("boundary_layer", boundary_layer, "None or a width > 0 rad/s")
+                raise GainError(
+                    "boundary_layer", boundary_layer, "None, 'auto' or a width > 0 rad/s"
+                )
             boundary_layer = phi
+        layer_scale = float(layer_scale)
+        if not (np.isfinite(layer_scale) and layer_scale > 0.5):
+            raise GainError("layer_scale", layer_scale, "a number > 0.5")
         if dead_zone not in _DEAD_ZONES:
             raise GainError("dead_zone", dead_zone, f"one of {_DEAD_ZONES}")
         if clip_to_effort and not np.all(np.isfinite(robot.effort_limit)):
@@ -92,7 +119,9 @@ class AdaptiveDSMC:
         self.robot = robot
         self.gains = gains
         self.dt = dt
+        self.law: Law = law
         self.boundary_layer = boundary_layer
+        self.layer_scale = layer_scale
         self.clip_to_effort = bool(clip_to_effort)
         self.dead_zone: DeadZoneNorm = dead_zone
         self._n = robot.nv
@@ -107,7 +136,8 @@ class AdaptiveDSMC:
     def __repr__(self) -> str:
         return (
             f"AdaptiveDSMC(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt}, "
-            f"boundary_layer={self.boundary_layer}, clip_to_effort={self.clip_to_effort}, "
+            f"law={self.law!r}, boundary_layer={self.boundary_layer!r}, "
+            f"clip_to_effort={self.clip_to_effort}, "
             f"dead_zone={self.dead_zone!r})"
         )
 
@@ -115,25 +145,38 @@ class AdaptiveDSMC:
     def reset(self) -> None:
         """Back to the initial state: chi = 0, K_hat = K0, xi_hat = xi0, time = 0."""
         self.chi = np.zeros(self._n)
-        self.K_hat = self.gains.K0
-        self.xi_hat = self.gains.xi0
+        if self.law == "per_joint":
+            self.K_hat = np.full(self._n, self.gains.K0)
+            self.xi_hat = np.full(self._n, self.gains.xi0)
+        else:
+            self.K_hat = self.gains.K0
+            self.xi_hat = self.gains.xi0
         self.time = 0.0
         self._steps = 0
 
     def states(self) -> dict[str, np.ndarray | float]:
         """The controller's own states, copied: ``chi``, ``K_hat``, ``xi_hat``."""
-        return {"chi": self.chi.copy(), "K_hat": self.K_hat, "xi_hat": self.xi_hat}
+        return {
+            "chi": self.chi.copy(),
+            "K_hat": np.copy(self.K_hat),
+            "xi_hat": np.copy(self.xi_hat),
+        }
 
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
         """Names and shapes of the entries of :meth:`state_vector`, for recorders."""
-        return (("chi", (self._n,)), ("K_hat", ()), ("xi_hat", ()))
+        est = (self._n,) if self.law == "per_joint" else ()
+        return (("chi", (self._n,)), ("K_hat", est), ("xi_hat", est))
 
     def state_vector(self, out: np.ndarray) -> None:
-        """Write chi, K_hat, xi_hat into ``out`` (size nv + 2)."""
+        """Write chi, K_hat, xi_hat into ``out`` (size nv + 2, or 3 nv per joint)."""
         n = self._n
         out[:n] = self.chi
-        out[n] = self.K_hat
-        out[n + 1] = self.xi_hat
+        if self.law == "per_joint":
+            out[n : 2 * n] = self.K_hat
+            out[2 * n :] = self.xi_hat
+        else:
+            out[n] = self.K_hat
+            out[n + 1] = self.xi_hat
 
     # ----------------------------------------------------------------- update
     def update(
@@ -195,14 +238,36 @@ class AdaptiveDSMC:
         w -= G
         if self._friction:
             w -= self.robot.friction(v)
+        if self.law == "per_joint":
+            tau = self._per_joint(w, J, qp, q, v, q_ref, v_ref, a_ref)
+        else:
+            tau = self._paper(w, J, qp, q, v, q_ref, v_ref, a_ref)
+        self.chi += self.dt * chi_dot
+        self._steps += 1
+        self.time = self._steps * self.dt
+        return tau
+
+    def _switch(self, J: np.ndarray, gain, qp: np.ndarray) -> np.ndarray:
+        """sgn(J), or sat(J / phi) with a fixed or period-sized ("auto") layer."""
+        if self.boundary_layer is None:
+            return np.sign(J)
+        if self.boundary_layer == "auto":
+            minv = pin.computeMinverse(self._model, self._data, qp)
+            phi = (self.layer_scale * self.dt) * np.diagonal(minv) * gain
+            np.maximum(phi, 1e-9, out=phi)
+        else:
+            phi = self.boundary_layer
+        s = J / phi
+        np.clip(s, -1.0, 1.0, out=s)
+        return s
+
+    def _paper(self, w, J, qp, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        """The paper's scalar switching and adaptation; advances K_hat, xi_hat."""
+        g = self.gains
         K_hat = self.K_hat
         delta = max(map(abs, w.tolist())) + K_hat + g.eps
         gain = (self.xi_hat - 1.0) * delta + K_hat  # gamma + K_hat
-        if self.boundary_layer is None:
-            tau = np.sign(J)
-        else:
-            tau = J / self.boundary_layer
-            np.clip(tau, -1.0, 1.0, out=tau)
+        tau = self._switch(J, gain, qp)
         tau *= gain
         tau += w
         np.negative(tau, out=tau)  # tau = -w - (gamma + K_hat) sgn(J)
@@ -211,11 +276,7 @@ class AdaptiveDSMC:
             np.clip(tau, -lim, lim, out=tau)
 
         if not tau @ tau < math.inf:  # NaN or inf anywhere (NaN compares False)
-            self._diagnose(q, v, q_ref, v_ref, a_ref)
-            raise FtcPinError(
-                f"AdaptiveDSMC produced a non-finite torque at t = {self.time:.6g} s from finite "
-                f"inputs (K_hat = {self.K_hat!r}, xi_hat = {self.xi_hat!r})"
-            )
+            self._raise_non_finite(q, v, q_ref, v_ref, a_ref)
 
         # dead zones (39)-(40) and explicit Euler
         absJ = np.abs(J).tolist()
@@ -227,9 +288,38 @@ class AdaptiveDSMC:
             self.K_hat = K_hat + dt * g.mu * sumJ
         if size >= g.lambda2:
             self.xi_hat += dt * g.beta * delta * sumJ
-        self.chi += dt * chi_dot
-        self._steps += 1
-        self.time = self._steps * dt
+        return tau
+
+    def _per_joint(self, w, J, qp, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        """Per-joint delta_i, K_hat_i, xi_hat_i (docs/per_joint_law.md); advances them."""
+        g = self.gains
+        K_hat = self.K_hat
+        delta = np.abs(w)
+        delta += K_hat
+        delta += g.eps
+        gain = (self.xi_hat - 1.0) * delta
+        gain += K_hat  # gamma_i + K_hat_i
+        tau = self._switch(J, gain, qp)
+        tau *= gain
+        tau += w
+        np.negative(tau, out=tau)
+        free = None
+        if self.clip_to_effort:
+            lim = self.robot.effort_limit
+            clipped = np.clip(tau, -lim, lim)
+            free = clipped == tau
+            tau = clipped
+        if not tau @ tau < math.inf:  # NaN or inf anywhere (NaN compares False)
+            self._raise_non_finite(q, v, q_ref, v_ref, a_ref)
+        absJ = np.abs(J)
+        on1 = absJ >= g.lambda1
+        on2 = absJ >= g.lambda2
+        if free is not None:
+            on1 &= free
+            on2 &= free
+        dt = self.dt
+        self.K_hat = K_hat + (dt * g.mu) * (absJ * on1)
+        self.xi_hat = self.xi_hat + (dt * g.beta) * (delta * absJ * on2)
         return tau
 
     def _coerce(self, *vectors: object) -> tuple[np.ndarray, ...]:
@@ -242,7 +332,8 @@ class AdaptiveDSMC:
             out.append(arr)
         return tuple(out)
 
-    def _diagnose(self, *vectors: np.ndarray) -> None:
+    def _raise_non_finite(self, *vectors: np.ndarray) -> None:
+        """Name the non-finite input; if all inputs are finite, say so. Always raises."""
         names = ("q", "v", "q_ref", "v_ref", "a_ref")
         for name, x in zip(names, vectors):
             x = np.asarray(x, dtype=float)
@@ -250,3 +341,7 @@ class AdaptiveDSMC:
             if bad.size:
                 i = int(bad[0])
                 raise NonFiniteError(name, i, float(x[i]), self.robot.joint_names[i])
+        raise FtcPinError(
+            f"AdaptiveDSMC produced a non-finite torque at t = {self.time:.6g} s from finite "
+            f"inputs (K_hat = {self.K_hat!r}, xi_hat = {self.xi_hat!r})"
+        )

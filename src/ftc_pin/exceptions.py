@@ -129,5 +129,5 @@ class DivergenceError(FtcPinError, RuntimeError):
         self.value = value
         super().__init__(
             f"simulation diverged at t = {time:.6g} s (step {step}): "
-            f"{quantity} of joint {joint!r} is {value!r} ({reason})"
+            f"{quantity} of joint {joint!r} is {value:.6g} ({reason})"
         )

@@ -148,3 +148,27 @@ class DSMCGains:
             lambda2=0.05,
             name="two_link_tuned",
         )
+
+    @classmethod
+    def panda_1khz(cls) -> DSMCGains:
+        """Gains for the 7-DOF Panda at a 1 kHz control rate, with the per-joint law.
+
+        Use with ``AdaptiveDSMC(robot, DSMCGains.panda_1khz(), dt=1e-3,
+        law="per_joint", boundary_layer="auto", clip_to_effort=True)``.
+        l = 10, rho1 = 5, rho2 = 6, mu = 0.5, beta = 0.1, eps = 1,
+        lambda1 = lambda2 = 0.05, K0 = 0.5 N m (an initial disturbance bound,
+        above the 0.2 N m of the paper's disturbance, so that J is held from the
+        first period). How they were chosen and what they give: ``docs/panda.md``.
+        """
+        return cls(
+            l=10.0,
+            rho1=5.0,
+            rho2=6.0,
+            mu=0.5,
+            beta=0.1,
+            eps=1.0,
+            lambda1=0.05,
+            lambda2=0.05,
+            K0=0.5,
+            name="panda_1khz",
+        )

@@ -126,8 +126,7 @@ def torque_reconvergence_time(
     Args:
         start: measure from this time [s] instead of the fault onset (a run
             without fault needs it: e.g. 0 for the convergence from the start).
-        period: the reference period P [s]; taken from the run's reference
-            metadata when omitted.
+        period: the reference period P [s]; the run's reference period when omitted.
         band_fraction: band as a fraction of the steady profile's peak |tau|.
         smoothing: moving-average width [s] applied before comparing.
     """
@@ -135,7 +134,7 @@ def torque_reconvergence_time(
     if onset is None:
         raise FaultError("the run has no fault: a torque-reconvergence time is undefined")
     if period is None:
-        period = result.meta.get("period")  # type: ignore[assignment]
+        period = result.reference.period
     if not period or not math.isfinite(float(period)):
         raise FaultError("torque_reconvergence_time needs the period of a periodic reference")
     i = result.joint(joint)

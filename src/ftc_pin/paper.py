@@ -11,6 +11,7 @@ from .references import Sinusoid
 
 __all__ = [
     "PAPER_CASES",
+    "paper_scenario",
     "PAPER_DURATION",
     "PAPER_FAULT_TIME",
     "PAPER_GRAVITY",
@@ -99,3 +100,37 @@ def claim_met(claim: float | None, measured: float) -> bool | None:
     if claim is None:
         return None
     return bool(math.isfinite(measured) and measured <= claim)
+
+
+def paper_scenario(
+    case: int,
+    gains,
+    dt: float,
+    *,
+    duration: float = PAPER_DURATION,
+    substeps: int = 1,
+    **controller_options: object,
+):
+    """Case ``case`` of the paper on the bundled arm as a :class:`~ftc_pin.simulate.Scenario`.
+
+    Gravity 9.8, q(0) = q'(0) = 0, the paper's reference and disturbance, the
+    case's faults at 10 s, an :class:`~ftc_pin.AdaptiveDSMC` with ``gains`` at
+    control period ``dt`` (extra keyword arguments go to the controller).
+    """
+    from .controller import AdaptiveDSMC
+    from .robot import load_robot
+    from .simulate import Scenario
+
+    c = paper_case(case)
+    robot = load_robot("two_link", gravity=PAPER_GRAVITY)
+    return Scenario(
+        robot=robot,
+        controller=AdaptiveDSMC(robot, gains, dt, **controller_options),  # type: ignore[arg-type]
+        reference=paper_reference(),
+        duration=duration,
+        dt=dt,
+        faults=c.faults(),
+        disturbance=paper_disturbance(),
+        substeps=substeps,
+        name=f"paper case {c.number}",
+    )

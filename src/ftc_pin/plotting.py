@@ -69,13 +69,17 @@ def plot_tracking(
     first = runs[0]
     js = list(range(first.robot.nv)) if joints is None else list(joints)
     with plt.rc_context(_STYLE):
-        fig, axes = plt.subplots(2, len(js), figsize=(3.4 * len(js), 4.6), sharex=True,
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            2,
+            len(js),
+            figsize=(3.4 * len(js), 4.6),
+            sharex=True,
+            squeeze=False,
+            layout="constrained",
+        )
         for c, j in enumerate(js):
             jn = first.robot.joint_names[j]
-            for r, (qty, ref, unit) in enumerate(
-                (("q", "q_ref", "rad"), ("v", "v_ref", "rad/s"))
-            ):
+            for r, (qty, ref, unit) in enumerate((("q", "q_ref", "rad"), ("v", "v_ref", "rad/s"))):
                 ax = axes[r, c]
                 ax.plot(first.t, getattr(first, ref)[:, j], "k--", lw=1.0, label="desired")
                 for res, name in zip(runs, names):
@@ -110,17 +114,27 @@ def plot_torques(
     first = runs[0]
     js = list(range(first.robot.nv)) if joints is None else list(joints)
     with plt.rc_context(_STYLE):
-        fig, axes = plt.subplots(len(js), 1, figsize=(7.0, 2.2 * len(js)), sharex=True,
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            len(js),
+            1,
+            figsize=(7.0, 2.2 * len(js)),
+            sharex=True,
+            squeeze=False,
+            layout="constrained",
+        )
         for r, j in enumerate(js):
             ax = axes[r, 0]
             for i, (res, name) in enumerate(zip(runs, names)):
                 color = f"C{i}"
-                ax.plot(res.t, res.tau_cmd[:, j], color=color, lw=0.3, alpha=0.25,
-                        rasterized=True)
+                ax.plot(res.t, res.tau_cmd[:, j], color=color, lw=0.3, alpha=0.25, rasterized=True)
                 w = max(1, int(round(smoothing / res.dt)))
-                ax.plot(res.t, _moving_average(res.tau_cmd[:, j], w), color=color, lw=1.0,
-                        label=f"{name} ({smoothing * 1e3:g} ms mean)")
+                ax.plot(
+                    res.t,
+                    _moving_average(res.tau_cmd[:, j], w),
+                    color=color,
+                    lw=1.0,
+                    label=f"{name} ({smoothing * 1e3:g} ms mean)",
+                )
             _mark_fault(ax, first)
             ax.set_ylabel(f"torque {first.robot.joint_names[j]} [N m]")
             lo, hi = _robust_limits([res.tau_cmd[:, j] for res in runs])
@@ -177,13 +191,17 @@ def plot_errors(
     plt = _plt()
     first = results[0]
     with plt.rc_context(_STYLE):
-        fig, axes = plt.subplots(1, first.robot.nv, figsize=(3.6 * first.robot.nv, 3.0),
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            1,
+            first.robot.nv,
+            figsize=(3.6 * first.robot.nv, 3.0),
+            squeeze=False,
+            layout="constrained",
+        )
         for j in range(first.robot.nv):
             ax = axes[0, j]
             for i, (res, name) in enumerate(zip(results, labels)):
-                ax.semilogy(res.t, np.abs(res.z[:, j]) + 1e-12, color=f"C{i}", lw=0.8,
-                            label=name)
+                ax.semilogy(res.t, np.abs(res.z[:, j]) + 1e-12, color=f"C{i}", lw=0.8, label=name)
             if position_band:
                 ax.axhline(position_band, color="k", lw=0.8, ls="--")
             _mark_fault(ax, first)

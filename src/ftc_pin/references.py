@@ -10,7 +10,7 @@ import numpy as np
 
 from .exceptions import FaultError
 
-__all__ = ["MinimumJerk", "Reference", "Sinusoid"]
+__all__ = ["MinimumJerk", "MinimumJerkPath", "Reference", "Sinusoid", "check_reference_limits"]
 
 
 def _vec(name: str, x: float | Sequence[float], n: int | None = None) -> np.ndarray:
@@ -175,3 +175,82 @@ class MinimumJerk(Reference):
     def peak_acceleration(self) -> np.ndarray:
         """Largest |q_d''| per joint [rad/s^2]: 5.7735 |goal - start| / duration^2."""
         return 10.0 / math.sqrt(3.0) * np.abs(self.goal - self.start) / self.duration**2
+
+
+@dataclass(frozen=True, init=False)
+class MinimumJerkPath(Reference):
+    """Rest-to-rest minimum-jerk segments through waypoints, each ``segment`` seconds long.
+
+    Args:
+        waypoints: shape (m, n), m >= 2 joint positions [rad or m], visited in order.
+        segment: duration of each segment [s] (one value, or m - 1 values).
+        t0: start time [s]; the path holds the first waypoint before and the last after.
+    """
+
+    waypoints: np.ndarray
+    times: np.ndarray
+    n: int
+
+    def __init__(
+        self,
+        waypoints: Sequence[Sequence[float]],
+        segment: float | Sequence[float],
+        t0: float = 0.0,
+    ) -> None:
+        w = np.asarray(waypoints, dtype=float)
+        if w.ndim != 2 or w.shape[0] < 2 or not np.all(np.isfinite(w)):
+            raise FaultError(
+                f"waypoints has shape {w.shape}; expected (m >= 2, n) finite joint positions"
+            )
+        seg = np.broadcast_to(np.asarray(segment, dtype=float), (w.shape[0] - 1,)).copy()
+        if not np.all(np.isfinite(seg)) or np.any(seg <= 0):
+            raise FaultError(f"segment = {segment!r}: expected durations > 0 s")
+        times = float(t0) + np.concatenate(([0.0], np.cumsum(seg)))
+        w.setflags(write=False)
+        times.setflags(write=False)
+        object.__setattr__(self, "waypoints", w)
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "n", int(w.shape[1]))
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
+        T = (self.times[k + 1] - self.times[k])[:, None]
+        s = np.clip((t - self.times[k])[:, None] / T, 0.0, 1.0)
+        d = self.waypoints[k + 1] - self.waypoints[k]
+        p = 10 * s**3 - 15 * s**4 + 6 * s**5
+        dp = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+        ddp = (60 * s - 180 * s**2 + 120 * s**3) / (T * T)
+        return self.waypoints[k] + d * p, d * dp, d * ddp
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, a = self.sample(np.array([t]))
+        return q[0], v[0], a[0]
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+
+def check_reference_limits(
+    robot, reference: Reference, duration: float, *, samples: int = 2001
+) -> None:
+    """Raise :class:`FaultError` if the reference leaves the robot's position or velocity limits.
+
+    The check samples [0, duration] and names the first joint and time at fault.
+    """
+    t = np.linspace(0.0, float(duration), samples)
+    q, v, _ = reference.sample(t)
+    q = np.broadcast_to(q, (samples, robot.nv))
+    v = np.broadcast_to(v, (samples, robot.nv))
+    for name, x, lo, hi in (
+        ("position", q, robot.lower_position_limit, robot.upper_position_limit),
+        ("velocity", v, -robot.velocity_limit, robot.velocity_limit),
+    ):
+        bad = (x < lo) | (x > hi)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise FaultError(
+                f"the reference's {name} on joint {robot.joint_names[j]!r} is {x[k, j]:.4g} at "
+                f"t = {t[k]:.3g} s, outside the limits [{lo[j]:.4g}, {hi[j]:.4g}]"
+            )

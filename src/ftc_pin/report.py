@@ -17,9 +17,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["write_reproduction_doc"]
 
-COMMAND = (
-    "ftc-pin reproduce --check-dt --out docs/reproduction --doc docs/reproduction.md"
-)
+COMMAND = "ftc-pin reproduce --check-dt --out docs/reproduction --doc docs/reproduction.md"
 
 
 def _failed_claims(rep: Reproduction, label: str) -> list[str]:
@@ -74,7 +72,7 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         "",
         "## Definitions used for Table 1",
         "",
-        "The paper does not define its \"time of fault tolerance\". Here, for each link:",
+        'The paper does not define its "time of fault tolerance". Here, for each link:',
         "",
         f"- **position**: time from the fault (10 s) until |z_i| <= {s.position_band:g} rad "
         "holds at every later sample;",
@@ -163,8 +161,7 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         "",
         "## Time-step check",
         "",
-        f"The documented gains at dt = {s.dt:g} s and at half that step "
-        "(same definitions):",
+        f"The documented gains at dt = {s.dt:g} s and at half that step (same definitions):",
         "",
         rep.dt_check_markdown(),
         "## Figures",
@@ -192,8 +189,7 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         "",
         f"![errors, printed gains]({rel}/fig10_errors_printed.png)",
         "",
-        "The same table as data: "
-        f"[`{rel}/table1.json`]({rel}/table1.json).",
+        f"The same table as data: [`{rel}/table1.json`]({rel}/table1.json).",
         "",
     ]
     assert set(TABLE1_CLAIMS) == set(PAPER_CASES)

@@ -21,22 +21,23 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .controller import AdaptiveDSMC
 from .exceptions import DivergenceError
 from .gains import DSMCGains
-from .metrics import DEFAULT_POSITION_BAND, DEFAULT_SPEED_BAND, settling_time, torque_reconvergence_time
+from .metrics import (
+    DEFAULT_POSITION_BAND,
+    DEFAULT_SPEED_BAND,
+    settling_time,
+    torque_reconvergence_time,
+)
 from .paper import (
     PAPER_CASES,
     PAPER_DURATION,
     PAPER_FAULT_TIME,
-    PAPER_GRAVITY,
     TABLE1_CLAIMS,
     claim_met,
-    paper_disturbance,
-    paper_reference,
+    paper_scenario,
 )
-from .robot import load_robot
-from .simulate import SimulationResult, simulate
+from .simulate import SimulationResult
 
 __all__ = ["CaseOutcome", "Reproduction", "ReproductionSettings", "reproduce", "run_paper_case"]
 
@@ -81,19 +82,14 @@ def run_paper_case(
     duration: float | None = None,
 ) -> SimulationResult:
     """Simulate one of the paper's cases on the bundled arm (gravity 9.8, q0 = v0 = 0)."""
-    robot = load_robot("two_link", gravity=PAPER_GRAVITY)
-    ctrl = AdaptiveDSMC(robot, gains, settings.dt)
-    return simulate(
-        robot,
-        ctrl,
-        paper_reference(),
+    scenario = paper_scenario(
+        case,
+        gains,
+        settings.dt,
         duration=settings.duration if duration is None else duration,
-        dt=settings.dt,
-        faults=PAPER_CASES[case].faults(),
-        disturbance=paper_disturbance(),
         substeps=settings.substeps,
-        progress=progress,
     )
+    return scenario.run(progress=progress)
 
 
 @dataclass(frozen=True)
@@ -119,17 +115,20 @@ class CaseOutcome:
     xi_hat_end: float = math.nan
 
 
-def evaluate(result: SimulationResult, case: int, gains: str, s: ReproductionSettings) -> CaseOutcome:
+def evaluate(
+    result: SimulationResult, case: int, gains: str, s: ReproductionSettings
+) -> CaseOutcome:
     """Table 1 times and quality figures of one run."""
     start = 0.0 if case == 1 else PAPER_FAULT_TIME
     times = {}
     for j in range(result.robot.nv):
-        pos = settling_time(result, j, start=start, position_band=s.position_band,
-                            speed_band=math.inf)
-        spd = settling_time(result, j, start=start, position_band=math.inf,
-                            speed_band=s.speed_band)
-        tq = torque_reconvergence_time(result, j, band_fraction=s.torque_band,
-                                       smoothing=s.smoothing, start=start)
+        pos = settling_time(
+            result, j, start=start, position_band=s.position_band, speed_band=math.inf
+        )
+        spd = settling_time(result, j, start=start, position_band=math.inf, speed_band=s.speed_band)
+        tq = torque_reconvergence_time(
+            result, j, band_fraction=s.torque_band, smoothing=s.smoothing, start=start
+        )
         times[j] = (pos, spd, tq)
     end = result.t[-1]
     st = result.controller_states
@@ -349,8 +348,12 @@ def reproduce(
     results: dict[tuple[str, int], SimulationResult] = {}
     dt_check: dict[int, CaseOutcome] = {}
     n_workers = workers or os.cpu_count() or 1
-    bar = tqdm(total=len(jobs), desc="paper cases", unit="run", disable=None if progress is None
-               else not progress)
+    bar = tqdm(
+        total=len(jobs),
+        desc="paper cases",
+        unit="run",
+        disable=None if progress is None else not progress,
+    )
     with ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(_job, j) for j in jobs]
         for fut in as_completed(futures):
@@ -370,8 +373,11 @@ def reproduce(
         files += write_figures(rep, out)
     rep.wall_time = time.perf_counter() - t_start
     (out / "table1.md").write_text(
-        "## Table 1\n\n" + rep.table1_markdown() + "\n## Tracking quality\n\n"
-        + rep.quality_markdown() + "\n## Time-step check (documented gains)\n\n"
+        "## Table 1\n\n"
+        + rep.table1_markdown()
+        + "\n## Tracking quality\n\n"
+        + rep.quality_markdown()
+        + "\n## Time-step check (documented gains)\n\n"
         + rep.dt_check_markdown()
     )
     (out / "table1.json").write_text(json.dumps(rep.to_json(), indent=1) + "\n")
@@ -396,9 +402,11 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
             if res is None:
                 continue
             g = "documented gains" if label == "documented" else "printed gains"
-            fig = plot_tracking(res, labels=[g],
-                                title=f"Case {case} ({PAPER_CASES[case].description}): "
-                                f"tracking, {g}")
+            fig = plot_tracking(
+                res,
+                labels=[g],
+                title=f"Case {case} ({PAPER_CASES[case].description}): tracking, {g}",
+            )
             p = out / f"fig{case}_case{case}_tracking_{label}.png"
             fig.savefig(p)
             plt.close(fig)
@@ -424,9 +432,12 @@ def write_figures(rep: Reproduction, out: Path) -> list[Path]:
             sel = [(r, lab) for r, lab in zip(runs, labels) if lab.endswith(label)]
             if not sel:
                 continue
-            fig = plot_errors([r for r, _ in sel], labels=[lab for _, lab in sel],
-                              position_band=rep.settings.position_band,
-                              title=f"Position error, {label} gains")
+            fig = plot_errors(
+                [r for r, _ in sel],
+                labels=[lab for _, lab in sel],
+                position_band=rep.settings.position_band,
+                title=f"Position error, {label} gains",
+            )
             p = out / f"fig10_errors_{label}.png"
             fig.savefig(p)
             plt.close(fig)
@@ -448,9 +459,8 @@ def summary_text(rep: Reproduction) -> str:
     if rep.dt_check:
         lines += ["Time-step check (documented gains):", rep.dt_check_markdown()]
     for label in ("printed", "documented"):
-        lines.append(
-            f"{label} gains: {'all Table 1 claims met' if rep.all_claims_met(label) else 'Table 1 claims NOT met'}"
-        )
+        met = rep.all_claims_met(label)
+        verdict = "all Table 1 claims met" if met else "Table 1 claims NOT met"
+        lines.append(f"{label} gains: {verdict}")
     lines.append(f"wrote {len(rep.files)} files; wall time {rep.wall_time:.1f} s")
     return "\n".join(lines)
-

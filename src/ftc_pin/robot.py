@@ -13,7 +13,6 @@ represented by its angle and converted by :meth:`Robot.configuration`.
 from __future__ import annotations
 
 import importlib.metadata
-import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -27,7 +26,12 @@ from .urdf_check import UrdfSummary, check_urdf, warn_missing_meshes
 
 __all__ = ["BUNDLED_ROBOTS", "Robot", "example_robot_data_dir", "load_robot"]
 
-_CONTINUOUS_SHORTNAMES = ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
+_CONTINUOUS_SHORTNAMES = (
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+)
 
 
 @dataclass(frozen=True)
@@ -52,9 +56,7 @@ BUNDLED_ROBOTS: Mapping[str, _Preset] = {
     "ur3": _Preset("ur_description/urdf/ur3_robot.urdf", "example-robot-data", (), "UR3, 6 DOF"),
     "ur5": _Preset("ur_description/urdf/ur5_robot.urdf", "example-robot-data", (), "UR5, 6 DOF"),
     "ur10": _Preset("ur_description/urdf/ur10_robot.urdf", "example-robot-data", (), "UR10, 6 DOF"),
-    "z1": _Preset(
-        "z1_description/urdf/z1.urdf", "example-robot-data", (), "Unitree Z1 arm"
-    ),
+    "z1": _Preset("z1_description/urdf/z1.urdf", "example-robot-data", (), "Unitree Z1 arm"),
     "double_pendulum": _Preset(
         "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
         "example-robot-data",
@@ -128,6 +130,7 @@ class Robot:
         self.urdf_path = urdf_path
         self.package_dirs = tuple(package_dirs)
         self._summary = summary
+        self._lock_positions: dict[str, float] = {}
         joints = list(model.joints)[1:]
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         self.nq = int(model.nq)
@@ -266,7 +269,8 @@ class Robot:
         ]
         for i, n in enumerate(self.joint_names):
             lines.append(
-                f"  {n:<22}{self.lower_position_limit[i]:>10.4g}{self.upper_position_limit[i]:>10.4g}"
+                f"  {n:<22}{self.lower_position_limit[i]:>10.4g}"
+                f"{self.upper_position_limit[i]:>10.4g}"
                 f"{self.effort_limit[i]:>10.4g}{self.velocity_limit[i]:>10.4g}"
                 f"{self.damping[i]:>10.4g}{self.coulomb_friction[i]:>10.4g}"
             )
@@ -274,14 +278,37 @@ class Robot:
 
     def visual_model(self) -> pin.GeometryModel:
         """Load the visual geometry (meshes) on demand, for a viewer."""
+        return self.geometry_model("visual")
+
+    def geometry_model(self, kind: str = "visual") -> pin.GeometryModel:
+        """Load the ``"visual"`` or ``"collision"`` geometry on demand, for a viewer.
+
+        The geometry is attached to this robot's (reduced) model: locked joints
+        are frozen at the positions they were locked at.
+        """
+        gtype = {"visual": pin.GeometryType.VISUAL, "collision": pin.GeometryType.COLLISION}
+        if kind not in gtype:
+            raise ValueError(f"kind = {kind!r}: expected 'visual' or 'collision'")
         full = pin.buildModelFromUrdf(str(self.urdf_path))
         geom = pin.buildGeomFromUrdf(
-            full, str(self.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(self.package_dirs)
+            full, str(self.urdf_path), gtype[kind], package_dirs=list(self.package_dirs)
         )
         if full.nv == self.nv:
             return geom
-        locked = [full.getJointId(n) for n in full.names[1:] if n not in self.joint_names]
-        _, reduced_geom = pin.buildReducedModel(full, geom, locked, pin.neutral(full))
+        q_ref = pin.neutral(full)
+        locked = []
+        for name in full.names[1:]:
+            if name in self.joint_names:
+                continue
+            jid = full.getJointId(name)
+            joint = full.joints[jid]
+            pos = self._lock_positions.get(name, 0.0)
+            if joint.nq == 2 and joint.nv == 1:
+                q_ref[joint.idx_q : joint.idx_q + 2] = (np.cos(pos), np.sin(pos))
+            else:
+                q_ref[joint.idx_q] = pos
+            locked.append(jid)
+        _, reduced_geom = pin.buildReducedModel(full, geom, locked, q_ref)
         return reduced_geom
 
 
@@ -351,7 +378,10 @@ def load_robot(
         model.gravity.linear = np.array([0.0, 0.0, -g])
 
     if isinstance(locked_joints, Mapping):
-        lock = {**dict.fromkeys(preset_locked, 0.0), **{k: float(v) for k, v in locked_joints.items()}}
+        lock = {
+            **dict.fromkeys(preset_locked, 0.0),
+            **{k: float(v) for k, v in locked_joints.items()},
+        }
     else:
         if isinstance(locked_joints, str):
             locked_joints = (locked_joints,)
@@ -383,6 +413,7 @@ def load_robot(
         summary=summary,
     )
     extra_locks = {k: v for k, v in lock.items() if k not in preset_locked or v != 0.0}
+    robot._lock_positions = dict(lock)
     robot._load_args = (str(source), extra_locks, gravity, tuple(str(p) for p in package_dirs))
     return robot
 

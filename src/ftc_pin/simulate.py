@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, Protocol
 
 import numpy as np
@@ -31,7 +31,7 @@ from .faults import ActuatorFault
 from .references import Reference
 from .robot import Robot
 
-__all__ = ["Controller", "SimulationResult", "simulate"]
+__all__ = ["Controller", "Scenario", "SimulationResult", "simulate"]
 
 Integrator = Literal["rk4", "semi_implicit_euler"]
 
@@ -73,6 +73,7 @@ class SimulationResult:
         controller_states: the controller's own states over time (for
             AdaptiveDSMC ``"chi"`` (N+1, nv), ``"K_hat"`` and ``"xi_hat"`` (N+1,)).
         dt: control period [s]; substeps, integrator: the plant's settings.
+        reference: the reference trajectory (its ``period`` feeds the torque metric).
     """
 
     robot: Robot
@@ -90,7 +91,7 @@ class SimulationResult:
     dt: float
     substeps: int
     integrator: str
-    meta: dict[str, object] = field(default_factory=dict)
+    reference: Reference
 
     # ------------------------------------------------------------ conveniences
     @property
@@ -225,7 +226,9 @@ def simulate(
     if not isinstance(substeps, int) or substeps < 1:
         raise GainError("substeps", substeps, "an integer >= 1")
     if getattr(reference, "n", n) != n:
-        raise FaultError(f"the reference has {reference.n} joints; the robot {robot.name!r} has {n}")
+        raise FaultError(
+            f"the reference has {reference.n} joints; the robot {robot.name!r} has {n}"
+        )
     faults = tuple(faults)
     bound: list[tuple[ActuatorFault, int]] = []
     for f in faults:
@@ -267,7 +270,9 @@ def simulate(
     t_arr = np.arange(N1) * dt
     Q = np.empty((N1, n))
     V = np.empty((N1, n))
-    QR, VR, AR = (np.ascontiguousarray(np.broadcast_to(x, (N1, n))) for x in reference.sample(t_arr))
+    QR, VR, AR = (
+        np.ascontiguousarray(np.broadcast_to(x, (N1, n))) for x in reference.sample(t_arr)
+    )
     if not (np.isfinite(QR).all() and np.isfinite(VR).all() and np.isfinite(AR).all()):
         raise FaultError("the reference is not finite over the run")
     TC = np.empty((N1, n))
@@ -382,12 +387,17 @@ def simulate(
         dt=dt,
         substeps=substeps,
         integrator=integrator,
-        meta={"period": reference.period},
+        reference=reference,
     )
 
 
 def _locked_accel(
-    model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray, lock: np.ndarray
+    model: pin.Model,
+    data: pin.Data,
+    q: np.ndarray,
+    v: np.ndarray,
+    tau: np.ndarray,
+    lock: np.ndarray,
 ) -> np.ndarray:
     """Accelerations with the joints in ``lock`` held (zero acceleration)."""
     H = pin.crba(model, data, q)
@@ -397,3 +407,43 @@ def _locked_accel(
     if free.any():
         a[free] = np.linalg.solve(H[np.ix_(free, free)], (tau - b)[free])
     return a
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete closed-loop experiment: everything :func:`simulate` needs.
+
+    ``Scenario.run()`` simulates it; the paper's cases and the Panda example
+    are built as scenarios (:func:`ftc_pin.paper.paper_scenario`,
+    :func:`ftc_pin.scenarios.panda_fault_scenario`).
+    """
+
+    robot: Robot
+    controller: Controller
+    reference: Reference
+    duration: float
+    dt: float
+    faults: tuple[ActuatorFault, ...] = ()
+    disturbance: Disturbance | None = None
+    q0: np.ndarray | None = None
+    v0: np.ndarray | None = None
+    integrator: Integrator = "rk4"
+    substeps: int = 1
+    name: str = ""
+
+    def run(self, *, progress: bool | None = None) -> SimulationResult:
+        """Simulate the scenario (the controller is reset first)."""
+        return simulate(
+            self.robot,
+            self.controller,
+            self.reference,
+            duration=self.duration,
+            dt=self.dt,
+            faults=self.faults,
+            disturbance=self.disturbance,
+            q0=self.q0,
+            v0=self.v0,
+            integrator=self.integrator,
+            substeps=self.substeps,
+            progress=progress,
+        )

@@ -168,9 +168,7 @@ def _check_joint(
     for tag in ("parent", "child"):
         el = joint.find(tag)
         if el is None or not el.get("link"):
-            raise UrdfError(
-                path, f"has no <{tag} link=...>", element=what, line=joint.sourceline
-            )
+            raise UrdfError(path, f"has no <{tag} link=...>", element=what, line=joint.sourceline)
         if el.get("link") not in links:
             raise UrdfError(
                 path,
@@ -261,9 +259,7 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
         tree = etree.parse(str(path), _parser())
     except etree.XMLSyntaxError as exc:
         line = exc.lineno if exc.lineno else None
-        raise UrdfError(
-            path, f"not well-formed XML: {exc.msg}", line=line
-        ) from None
+        raise UrdfError(path, f"not well-formed XML: {exc.msg}", line=line) from None
     docinfo = tree.docinfo
     if docinfo.internalDTD is not None or docinfo.doctype:
         raise UrdfError(
@@ -285,7 +281,9 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
         if not name:
             raise UrdfError(path, "has no name attribute", element="<link>", line=link.sourceline)
         if name in links:
-            raise UrdfError(path, "is defined twice", element=f"link {name!r}", line=link.sourceline)
+            raise UrdfError(
+                path, "is defined twice", element=f"link {name!r}", line=link.sourceline
+            )
         links.add(name)
     if not links:
         raise UrdfError(path, "has no <link>; expected at least one", line=root.sourceline)
@@ -298,7 +296,9 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
     for joint in root.findall("joint"):
         name, jtype = _check_joint(path, joint, links, frozenset(locked))
         if name in seen:
-            raise UrdfError(path, "is defined twice", element=f"joint {name!r}", line=joint.sourceline)
+            raise UrdfError(
+                path, "is defined twice", element=f"joint {name!r}", line=joint.sourceline
+            )
         seen.add(name)
         child = joint.find("child").get("link")
         if child in children:
