@@ -125,7 +125,12 @@ def _check_inertial(path: Path, link: etree._Element, name: str) -> None:
         raise UrdfError(
             path,
             f"inertia is not positive definite (eigenvalues {np.array2string(eig, precision=4)} "
-            "kg m^2); expected all eigenvalues > 0",
+            "kg m^2); expected all eigenvalues > 0"
+            + (
+                " (a point mass needs a small positive inertia, e.g. 1e-9 on the diagonal)"
+                if not np.any(inertia)
+                else ""
+            ),
             element=what + " <inertia>",
             line=inertia_el.sourceline,
         )
