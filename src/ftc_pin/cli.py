@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from .exceptions import FtcPinError
 from .robot import BUNDLED_ROBOTS, load_robot
@@ -61,6 +62,40 @@ def _animate(args: argparse.Namespace) -> int:
         print(f"live view at {viewer.url}")
         viewer.play(result, speed=args.speed)
     viewer.close()
+    return 0
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from .campaign import Campaign, report, run_campaign
+
+    if args.plan == "report":
+        if not args.dir:
+            raise SystemExit("ftc-pin campaign report: give the campaign folder")
+        for path in report(args.dir):
+            print(f"wrote {path}")
+        print((Path(args.dir) / "summary.md").read_text())
+        return 0
+    campaign = Campaign.from_toml(args.plan)
+    out = Path(args.out or f"campaign-{campaign.name}")
+    result = run_campaign(
+        campaign,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        keep_series=args.keep_series,
+        progress=None,
+    )
+    where = f"Dask cluster {args.scheduler}" if args.scheduler else "local process pool"
+    failed = int((result.table["status"] != "ok").sum()) if len(result.table) else 0
+    print(
+        f"{len(result.computed)} scenarios computed, {len(result.reused)} reused from {out}, "
+        f"{failed} diverged or failed, on the {where} in {result.wall_time:.1f} s"
+    )
+    print(result.summary().to_string(index=False))
+    print(
+        f"table: {out / 'results.csv'} and {out / 'results.parquet'}; "
+        f"plots: ftc-pin campaign report {out}"
+    )
     return 0
 
 
@@ -133,6 +168,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--view", action="store_true", help="also play it in a live MeshCat view")
     p.add_argument("--speed", type=float, default=1.0, help="live playback speed")
     p.set_defaults(func=_animate)
+
+    p = sub.add_parser(
+        "campaign",
+        help="run a fault campaign (TOML) locally or on a Dask cluster; "
+        "'campaign report DIR' summarises one",
+    )
+    p.add_argument("plan", help="the campaign's TOML file, or 'report'")
+    p.add_argument("dir", nargs="?", default=None, help="with 'report': the campaign folder")
+    p.add_argument("--out", default=None, help="output folder (default: campaign-NAME)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address, tcp://host:8786")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: all)")
+    p.add_argument("--keep-series", action="store_true", help="keep each run's time series")
+    p.set_defaults(func=_campaign)
     return parser
 
 

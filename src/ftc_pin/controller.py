@@ -68,6 +68,8 @@ class AdaptiveDSMC:
             read by the paper's law: ``"inf"`` adapt while max_i |J_i| >= lambda
             (default), ``"1"`` while sum_i |J_i| >= lambda, ``"all"`` while every
             |J_i| >= lambda. (The per-joint law reads it per joint.)
+        adapt: ``False`` holds K_hat and xi_hat at K0 and xi0 (the ablation of
+            :class:`~ftc_pin.baselines.FixedDSMC`).
 
     Attributes:
         chi: the dynamic sliding variable chi [rad/s], shape (nv,).
@@ -88,6 +90,7 @@ class AdaptiveDSMC:
         layer_scale: float = 2.0,
         clip_to_effort: bool = False,
         dead_zone: DeadZoneNorm = "inf",
+        adapt: bool = True,
     ) -> None:
         if not isinstance(gains, DSMCGains):
             raise GainError("gains", gains, "a DSMCGains instance")
@@ -124,6 +127,7 @@ class AdaptiveDSMC:
         self.layer_scale = layer_scale
         self.clip_to_effort = bool(clip_to_effort)
         self.dead_zone: DeadZoneNorm = dead_zone
+        self.adapt = bool(adapt)
         self._n = robot.nv
         self._shape = (robot.nv,)
         self._l = gains.l_vector(self._n)
@@ -284,9 +288,9 @@ class AdaptiveDSMC:
         dz = self.dead_zone
         size = max(absJ) if dz == "inf" else (sumJ if dz == "1" else min(absJ))
         dt = self.dt
-        if size >= g.lambda1:
+        if self.adapt and size >= g.lambda1:
             self.K_hat = K_hat + dt * g.mu * sumJ
-        if size >= g.lambda2:
+        if self.adapt and size >= g.lambda2:
             self.xi_hat += dt * g.beta * delta * sumJ
         return tau
 
@@ -311,6 +315,8 @@ class AdaptiveDSMC:
             tau = clipped
         if not tau @ tau < math.inf:  # NaN or inf anywhere (NaN compares False)
             self._raise_non_finite(q, v, q_ref, v_ref, a_ref)
+        if not self.adapt:
+            return tau
         absJ = np.abs(J)
         on1 = absJ >= g.lambda1
         on2 = absJ >= g.lambda2

@@ -172,3 +172,17 @@ class DSMCGains:
             K0=0.5,
             name="panda_1khz",
         )
+
+    @classmethod
+    def two_link_fixed(cls) -> DSMCGains:
+        """``two_link_tuned()`` with K0 = 0.5 N m and xi0 = 4, for :class:`~ftc_pin.baselines.FixedDSMC`.
+
+        About the values the adaptive law reaches on the paper's cases
+        (K_hat ~ 0.5, xi_hat ~ 3.8-4.2 at 20 s; ``docs/reproduction.md``).
+        """
+        return cls.two_link_tuned().replace(K0=0.5, xi0=4.0, name="two_link_fixed")
+
+    @classmethod
+    def panda_fixed(cls) -> DSMCGains:
+        """``panda_1khz()`` with xi0 = 2.5 (covers e >= 0.4), for a per-joint FixedDSMC."""
+        return cls.panda_1khz().replace(xi0=2.5, name="panda_fixed")

@@ -1,0 +1,226 @@
+"""Baseline controllers with the same interface as :class:`~ftc_pin.AdaptiveDSMC`.
+
+- :class:`ComputedTorquePD`: computed-torque control with PD feedback, the standard baseline.
+- :class:`SlidingModeControl`: classical SMC on S = z' + l z with a fixed switching gain.
+- :class:`FixedDSMC`: the paper's DSMC with its adaptation switched off (K_hat and xi_hat
+  held at K0 and xi0): the ablation that shows what adaptation buys.
+
+Every model term comes from Pinocchio (CRBA, ``computeCoriolisMatrix``,
+``computeGeneralizedGravity``) and the URDF friction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .controller import AdaptiveDSMC
+from .exceptions import DimensionError, GainError, NonFiniteError
+from .gains import DSMCGains, _positive
+from .robot import Robot
+
+__all__ = ["CTCGains", "ComputedTorquePD", "FixedDSMC", "SMCGains", "SlidingModeControl"]
+
+
+def _per_joint(name: str, value: float | Sequence[float]) -> float | tuple[float, ...]:
+    if isinstance(value, (Sequence, np.ndarray)) and not isinstance(value, str):
+        if len(value) == 0:
+            raise GainError(name, value, "a positive number or a non-empty sequence of them")
+        return tuple(_positive(f"{name}[{i}]", x) for i, x in enumerate(value))
+    return _positive(name, value)
+
+
+def _vector(name: str, value: float | tuple[float, ...], n: int) -> np.ndarray:
+    if isinstance(value, tuple):
+        if len(value) != n:
+            raise GainError(name, value, f"one value or {n} values (one per joint)")
+        return np.array(value, dtype=float)
+    return np.full(n, float(value))
+
+
+@dataclass(frozen=True)
+class CTCGains:
+    """Computed-torque PD gains: a = a_ref + kd (v_ref - v) + kp (q_ref - q).
+
+    Attributes:
+        kp: position gain per joint or for all [1/s^2].
+        kd: velocity gain per joint or for all [1/s].
+    """
+
+    kp: float | tuple[float, ...]
+    kd: float | tuple[float, ...]
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kp", _per_joint("kp", self.kp))
+        object.__setattr__(self, "kd", _per_joint("kd", self.kd))
+
+    @classmethod
+    def two_link(cls) -> CTCGains:
+        """omega_n = 10 rad/s, critically damped (kp = 100, kd = 20)."""
+        return cls(kp=100.0, kd=20.0, name="two_link")
+
+    @classmethod
+    def panda(cls) -> CTCGains:
+        """omega_n = 20 rad/s, critically damped (kp = 400, kd = 40), fine at 1 kHz."""
+        return cls(kp=400.0, kd=40.0, name="panda")
+
+
+@dataclass(frozen=True)
+class SMCGains:
+    """Classical sliding mode gains: S = z' + l z, tau = model - k sat(S / phi).
+
+    Attributes:
+        l: surface slope per joint or for all [1/s].
+        k: switching gain per joint or for all [N m].
+        phi: boundary-layer width [rad/s]; 0 means pure sgn(S).
+    """
+
+    l: float | tuple[float, ...]
+    k: float | tuple[float, ...]
+    phi: float = 0.0
+    name: str = field(default="custom", compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "l", _per_joint("l", self.l))
+        object.__setattr__(self, "k", _per_joint("k", self.k))
+        phi = float(self.phi)
+        if not math.isfinite(phi) or phi < 0.0:
+            raise GainError("phi", self.phi, "a finite width >= 0 rad/s (0 = sgn)")
+        object.__setattr__(self, "phi", phi)
+
+    @classmethod
+    def two_link(cls) -> SMCGains:
+        """l = 3, k = 20 N m, phi = 0.05 rad/s."""
+        return cls(l=3.0, k=20.0, phi=0.05, name="two_link")
+
+    @classmethod
+    def panda(cls) -> SMCGains:
+        """l = 10; k = 20 N m on the shoulder and elbow, 3 N m on the wrists; phi = 0.1."""
+        return cls(l=10.0, k=(20.0, 20.0, 20.0, 20.0, 3.0, 3.0, 3.0), phi=0.1, name="panda")
+
+
+class _ModelBased:
+    """Shared plumbing: input checks and the Pinocchio terms."""
+
+    def __init__(self, robot: Robot, dt: float, clip_to_effort: bool) -> None:
+        dt = float(dt)
+        if not math.isfinite(dt) or dt <= 0.0:
+            raise GainError("dt", dt, "a control period > 0 s")
+        self.robot = robot
+        self.dt = dt
+        self.clip_to_effort = bool(clip_to_effort)
+        self._n = robot.nv
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self.time = 0.0
+        self._steps = 0
+
+    def reset(self) -> None:
+        self.time = 0.0
+        self._steps = 0
+
+    def _check(self, *vectors: np.ndarray) -> tuple[np.ndarray, ...]:
+        out = []
+        for name, x in zip(("q", "v", "q_ref", "v_ref", "a_ref"), vectors):
+            arr = np.asarray(x, dtype=float)
+            if arr.shape != (self._n,):
+                raise DimensionError(name, arr.shape, (self._n,))
+            if not arr @ arr < math.inf:
+                i = int(np.flatnonzero(~np.isfinite(arr))[0])
+                raise NonFiniteError(name, i, float(arr[i]), self.robot.joint_names[i])
+            out.append(arr)
+        return tuple(out)
+
+    def _terms(self, q: np.ndarray, v: np.ndarray):
+        qp = self.robot.configuration(q)
+        H = pin.crba(self._model, self._data, qp)
+        C = pin.computeCoriolisMatrix(self._model, self._data, qp, v)
+        G = pin.computeGeneralizedGravity(self._model, self._data, qp)
+        F = self.robot.friction(v) if self.robot.has_friction else 0.0
+        return H, C, G, F
+
+    def _finish(self, tau: np.ndarray) -> np.ndarray:
+        if self.clip_to_effort:
+            lim = self.robot.effort_limit
+            np.clip(tau, -lim, lim, out=tau)
+        self._steps += 1
+        self.time = self._steps * self.dt
+        return tau
+
+
+class ComputedTorquePD(_ModelBased):
+    """tau = H (a_ref + kd (v_ref - v) + kp (q_ref - q)) + C v + G + F.
+
+    Args:
+        robot: the arm.
+        gains: :class:`CTCGains`.
+        dt: control period [s].
+        clip_to_effort: clip the torque to the URDF effort limits.
+    """
+
+    def __init__(self, robot: Robot, gains: CTCGains, dt: float, *, clip_to_effort: bool = False):
+        if not isinstance(gains, CTCGains):
+            raise GainError("gains", gains, "a CTCGains instance")
+        super().__init__(robot, dt, clip_to_effort)
+        self.gains = gains
+        self._kp = _vector("kp", gains.kp, self._n)
+        self._kd = _vector("kd", gains.kd, self._n)
+
+    def __repr__(self) -> str:
+        return f"ComputedTorquePD(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
+
+    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
+        H, C, G, F = self._terms(q, v)
+        a = a_ref + self._kd * (v_ref - v) + self._kp * (q_ref - q)
+        return self._finish(H @ a + C @ v + G + F)
+
+
+class SlidingModeControl(_ModelBased):
+    """tau = H (a_ref - l z') + C v + G + F - k sat(S / phi), S = z' + l z.
+
+    Args:
+        robot: the arm.
+        gains: :class:`SMCGains` (phi = 0 is pure sgn).
+        dt: control period [s].
+        clip_to_effort: clip the torque to the URDF effort limits.
+    """
+
+    def __init__(self, robot: Robot, gains: SMCGains, dt: float, *, clip_to_effort: bool = False):
+        if not isinstance(gains, SMCGains):
+            raise GainError("gains", gains, "an SMCGains instance")
+        super().__init__(robot, dt, clip_to_effort)
+        self.gains = gains
+        self._l = _vector("l", gains.l, self._n)
+        self._k = _vector("k", gains.k, self._n)
+
+    def __repr__(self) -> str:
+        return f"SlidingModeControl(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
+
+    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
+        H, C, G, F = self._terms(q, v)
+        z = q - q_ref
+        zd = v - v_ref
+        S = zd + self._l * z
+        phi = self.gains.phi
+        s = np.sign(S) if phi == 0.0 else np.clip(S / phi, -1.0, 1.0)
+        return self._finish(H @ (a_ref - self._l * zd) + C @ v + G + F - self._k * s)
+
+
+class FixedDSMC(AdaptiveDSMC):
+    """The paper's DSMC with the adaptation off: K_hat = K0 and xi_hat = xi0 for good.
+
+    ``AdaptiveDSMC(..., adapt=False)`` under its own name; same arguments. The
+    fixed values are the gains' ``K0`` [N m] and ``xi0``, e.g.
+    ``DSMCGains.two_link_fixed()``.
+    """
+
+    def __init__(self, robot: Robot, gains: DSMCGains, dt: float, **options: object) -> None:
+        options.pop("adapt", None)
+        super().__init__(robot, gains, dt, adapt=False, **options)  # type: ignore[arg-type]

@@ -1,0 +1,198 @@
+"""Campaigns: local pool and Dask give the same table; failures are rows; resume; TOML errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ftc_pin.campaign import Campaign, CampaignError, report, run_campaign, run_scenario
+
+PLAN = textwrap.dedent(
+    """
+    [campaign]
+    name = "small"
+    duration = 2.0
+    dt = 1e-3
+    seed = 3
+
+    [[robots]]
+    source = "two_link"
+    gravity = 9.8
+    reference = { kind = "paper" }
+    start_on_reference = true
+
+    [[controllers]]
+    name = "CTC-PD"
+    kind = "computed_torque"
+    gains = "two_link"
+
+    [[controllers]]
+    name = "DSMC per joint"
+    kind = "adaptive_dsmc"
+    gains = "panda_1khz"
+    options = { law = "per_joint", boundary_layer = "auto" }
+
+    [faults]
+    kind = "loss_of_effectiveness"
+    joints = ["joint1", "joint2"]
+    factors = [0.3, 1.0]
+    onsets = [0.5]
+    random = { count = 1, factor = [0.2, 0.9], onset = [0.4, 0.8] }
+
+    [disturbance]
+    kind = "sinusoidal_velocity"
+    amplitude = 0.2
+    """
+)
+
+COMPARE = [
+    "scenario",
+    "controller",
+    "fault_joint",
+    "factor",
+    "onset",
+    "status",
+    "recovered",
+    "fault_tolerance_time",
+    "rms_after",
+    "max_after",
+    "peak_torque",
+    "energy",
+]
+
+
+@pytest.fixture
+def plan(tmp_path):
+    p = tmp_path / "plan.toml"
+    p.write_text(PLAN)
+    return p
+
+
+def test_expansion_is_stable_and_seeded(plan):
+    c = Campaign.from_toml(plan)
+    specs = c.scenarios()
+    assert len(specs) == 2 * (2 * 2 + 1)
+    assert [s.id for s in specs] == [s.id for s in Campaign.from_toml(plan).scenarios()]
+    assert len({s.id for s in specs}) == len(specs)
+
+
+def test_local_pool_and_dask_local_cluster_give_identical_tables(plan, tmp_path):
+    from dask.distributed import LocalCluster
+
+    c = Campaign.from_toml(plan)
+    local = run_campaign(c, tmp_path / "local", workers=2, progress=False)
+    assert len(local.computed) == 10 and not local.reused
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        dask = run_campaign(
+            c, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+        )
+    assert len(dask.computed) == 10
+    pd.testing.assert_frame_equal(local.table[COMPARE], dask.table[COMPARE])
+    assert (tmp_path / "local" / "results.parquet").exists()
+    back = pd.read_parquet(tmp_path / "local" / "results.parquet")
+    assert len(back) == 10 and set(COMPARE) <= set(back.columns)
+    # the per-joint DSMC recovers the factor-0.3 faults that CTC-PD does not
+    t = local.table
+    hard = t[(t["factor"] == 0.3)]
+    assert (
+        hard[hard["controller"] == "DSMC per joint"]["rms_after"].max()
+        < hard[hard["controller"] == "CTC-PD"]["rms_after"].min()
+    )
+    files = report(tmp_path / "local")
+    assert any(p.name.startswith("recovery_vs_factor") for p in files)
+    assert "recovery rate" in (tmp_path / "local" / "summary.md").read_text()
+
+
+def test_diverging_scenario_is_a_failed_row_and_others_complete(tmp_path):
+    c = Campaign.from_dict(
+        {
+            "campaign": {"name": "div", "duration": 1.0, "dt": 1e-3},
+            "robots": [{"source": "two_link", "gravity": 9.8, "reference": {"kind": "paper"}}],
+            "controllers": [
+                # huge fixed switching gain at 1 kHz: spins up into divergence
+                {"name": "wild", "kind": "sliding_mode", "gains": {"l": 3.0, "k": 1e6}},
+                {"name": "CTC-PD", "kind": "computed_torque", "gains": "two_link"},
+                # a gains table that does not validate: a failed row, not a crash
+                {"name": "bad", "kind": "computed_torque", "gains": {"kp": -1.0, "kd": 1.0}},
+            ],
+            "faults": {"joints": ["joint2"], "factors": [0.5], "onsets": [0.5]},
+        }
+    )
+    res = run_campaign(c, tmp_path / "div", workers=2, progress=False)
+    t = res.table.set_index("controller")
+    assert t.loc["wild", "status"] == "diverged"
+    assert "diverged at t =" in t.loc["wild", "error"]
+    assert t.loc["bad", "status"] == "failed" and "kp = -1.0" in t.loc["bad", "error"]
+    assert t.loc["CTC-PD", "status"] == "ok" and np.isfinite(t.loc["CTC-PD", "rms_after"])
+
+
+def test_killed_campaign_resumes_without_recomputing(plan, tmp_path):
+    out = tmp_path / "resume"
+    code = (
+        "import sys; from ftc_pin.campaign import Campaign, run_campaign\n"
+        "if __name__ == '__main__':\n"
+        f"    run_campaign(Campaign.from_toml({str(plan)!r}), {str(out)!r}, workers=1,"
+        " progress=False)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    rows = out / "rows"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(rows.glob("*.json"))) < 3:
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    before = {p.stem for p in rows.glob("*.json")}
+    assert 3 <= len(before) < 10, "the kill should land mid-campaign"
+    res = run_campaign(Campaign.from_toml(plan), out, workers=2, progress=False)
+    assert set(res.reused) == before
+    assert set(res.computed).isdisjoint(before)
+    assert len(res.computed) + len(res.reused) == 10 and len(res.table) == 10
+
+
+def test_run_scenario_keeps_series_on_request(plan, tmp_path):
+    spec = Campaign.from_toml(plan).scenarios(keep_series=True)[1]
+    row = run_scenario(spec, str(tmp_path))
+    assert row["status"] == "ok"
+    data = np.load(tmp_path / f"{spec.id}.npz")
+    assert data["q"].shape == (2001, 2)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (("[campaign]", "[campaign]\nspeed = 3"), r"plan.toml: unknown key campaign.'speed'"),
+        (("factors =", "factorz ="), r"plan.toml: unknown key faults.'factorz'"),
+        (('kind = "computed_torque"', 'kind = "pid"'), r"controller 'CTC-PD' has kind = 'pid'"),
+        (("duration = 2.0", "duration = "), r"plan.toml: not valid TOML: .*line \d+"),
+        (
+            ('reference = { kind = "paper" }', 'reference = { kind = "circle" }'),
+            r"reference kind = 'circle'",
+        ),
+    ],
+)
+def test_malformed_toml_names_key_and_file(plan, edit, match):
+    plan.write_text(PLAN.replace(*edit, 1))
+    with pytest.raises(CampaignError, match=match):
+        Campaign.from_toml(plan)
+
+
+def test_campaign_cli(plan, tmp_path, capsys):
+    from ftc_pin.cli import main
+
+    out = tmp_path / "cli"
+    assert main(["campaign", str(plan), "--out", str(out), "--workers", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "10 scenarios computed, 0 reused" in text and "recovery rate" in text
+    assert main(["campaign", str(plan), "--out", str(out)]) == 0
+    assert "0 scenarios computed, 10 reused" in capsys.readouterr().out
+    assert main(["campaign", "report", str(out)]) == 0
+    assert main(["campaign", str(tmp_path / "missing.toml")]) == 2
+    assert "cannot read the campaign file" in capsys.readouterr().err
