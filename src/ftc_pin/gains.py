@@ -175,7 +175,7 @@ class DSMCGains:
 
     @classmethod
     def two_link_fixed(cls) -> DSMCGains:
-        """``two_link_tuned()`` with K0 = 0.5 N m and xi0 = 4, for :class:`~ftc_pin.baselines.FixedDSMC`.
+        """``two_link_tuned()`` with K0 = 0.5 N m and xi0 = 4, for a ``FixedDSMC``.
 
         About the values the adaptive law reaches on the paper's cases
         (K_hat ~ 0.5, xi_hat ~ 3.8-4.2 at 20 s; ``docs/reproduction.md``).
