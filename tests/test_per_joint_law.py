@@ -109,3 +109,27 @@ def test_paper_law_on_panda_at_1khz_diverges_and_says_when(panda):
     with pytest.raises(DivergenceError, match=r"diverged at t = 3\.\d+ s") as exc:
         sc.run()
     assert exc.value.joint.startswith("panda_joint")
+
+
+@pytest.mark.parametrize("law", ["paper", "per_joint"])
+@pytest.mark.parametrize("layer", [None, 0.05, "auto"])
+@pytest.mark.parametrize("robot_name", ["two_link", "panda"])
+def test_compiled_kernel_matches_numpy(two_link, panda, rng, law, layer, robot_name):
+    """The numba kernel (the default when numba is installed) gives the numpy form's torques
+    and states to 1e-12, on random states, with and without clipping."""
+    pytest.importorskip("numba")
+    robot = {"two_link": two_link, "panda": panda}[robot_name]
+    gains = GAINS.replace(l=2.0)
+    for clip in (False, True):
+        a = AdaptiveDSMC(
+            robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="numba"
+        )
+        b = AdaptiveDSMC(
+            robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="numpy"
+        )
+        for _ in range(200):
+            x = [rng.uniform(-1.5, 1.5, robot.nv) for _ in range(4)]
+            ad = rng.uniform(-30, 30, robot.nv)
+            np.testing.assert_allclose(a.update(*x, ad), b.update(*x, ad), rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(a._st, b._st, rtol=1e-12, atol=1e-14)
+        assert np.any(np.asarray(a.xi_hat) > 1.0)

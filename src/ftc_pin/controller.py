@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from . import _kernels
 from .exceptions import DimensionError, FtcPinError, GainError, NonFiniteError
 from .gains import DSMCGains
 from .robot import Robot
@@ -70,6 +71,10 @@ class AdaptiveDSMC:
             |J_i| >= lambda. (The per-joint law reads it per joint.)
         adapt: ``False`` holds K_hat and xi_hat at K0 and xi0 (the ablation of
             :class:`~ftc_pin.baselines.FixedDSMC`).
+        backend: ``"auto"`` (default) runs the vector algebra in a compiled
+            numba kernel when numba is installed (``pip install 'ftc_pin[fast]'``),
+            else in numpy; ``"numpy"`` or ``"numba"`` force one. Both give the same
+            torques to round-off (tested to 1e-12).
 
     Attributes:
         chi: the dynamic sliding variable chi [rad/s], shape (nv,).
@@ -91,6 +96,7 @@ class AdaptiveDSMC:
         clip_to_effort: bool = False,
         dead_zone: DeadZoneNorm = "inf",
         adapt: bool = True,
+        backend: Literal["auto", "numpy", "numba"] = "auto",
     ) -> None:
         if not isinstance(gains, DSMCGains):
             raise GainError("gains", gains, "a DSMCGains instance")
@@ -135,6 +141,45 @@ class AdaptiveDSMC:
         self._data = robot.model.createData()
         self._friction = robot.has_friction
         self._config = robot.configuration
+        if backend not in ("auto", "numpy", "numba"):
+            raise GainError("backend", backend, "'auto', 'numpy' or 'numba'")
+        if backend == "numba" and not _kernels.HAVE_NUMBA:
+            raise GainError("backend", backend, "numba installed (pip install 'ftc_pin[fast]')")
+        self.backend = "numba" if backend != "numpy" and _kernels.HAVE_NUMBA else "numpy"
+        self._compiled = self.backend == "numba"
+        self._auto_layer = boundary_layer == "auto"
+        self._plain_q = robot.nq == robot.nv  # no continuous joint: q is Pinocchio's q
+        if self.backend == "numba":
+            n = self._n
+            phi = self.boundary_layer if isinstance(self.boundary_layer, float) else 0.0
+            switch = 0 if boundary_layer is None else (2 if boundary_layer == "auto" else 1)
+            self._p = np.concatenate(
+                (
+                    self._l,
+                    [
+                        gains.rho1,
+                        gains.rho2,
+                        gains.eps,
+                        gains.mu,
+                        gains.beta,
+                        gains.lambda1,
+                        gains.lambda2,
+                        dt,
+                        phi,
+                        layer_scale,
+                    ],
+                    [
+                        law == "per_joint",
+                        switch,
+                        _DEAD_ZONES.index(dead_zone),
+                        clip_to_effort,
+                        self.adapt,
+                    ],
+                    np.asarray(robot.effort_limit, dtype=float),
+                )
+            ).astype(float)
+            self._zeros = np.zeros(n)
+            self._eye = np.eye(n)
         self.reset()
 
     def __repr__(self) -> str:
@@ -148,15 +193,54 @@ class AdaptiveDSMC:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Back to the initial state: chi = 0, K_hat = K0, xi_hat = xi0, time = 0."""
-        self.chi = np.zeros(self._n)
-        if self.law == "per_joint":
-            self.K_hat = np.full(self._n, self.gains.K0)
-            self.xi_hat = np.full(self._n, self.gains.xi0)
-        else:
-            self.K_hat = self.gains.K0
-            self.xi_hat = self.gains.xi0
-        self.time = 0.0
+        n = self._n
+        est = n if self.law == "per_joint" else 1
+        self._st = np.zeros(n + 2 * est)
+        self._st[n : n + est] = self.gains.K0
+        self._st[n + est :] = self.gains.xi0
         self._steps = 0
+
+    # the states live in one array (the compiled kernel updates it in place)
+    @property
+    def chi(self) -> np.ndarray:
+        """The dynamic sliding variable chi [rad/s] (a view of the controller's state)."""
+        return self._st[: self._n]
+
+    @chi.setter
+    def chi(self, value: np.ndarray) -> None:
+        self._st[: self._n] = value
+
+    @property
+    def K_hat(self) -> float | np.ndarray:
+        """Estimate of the disturbance bound [N m]: a float, or per joint a view (nv,)."""
+        n = self._n
+        if self.law == "per_joint":
+            return self._st[n : 2 * n]
+        return float(self._st[n])
+
+    @K_hat.setter
+    def K_hat(self, value: float | np.ndarray) -> None:
+        n = self._n
+        if self.law == "per_joint":
+            self._st[n : 2 * n] = value
+        else:
+            self._st[n] = value
+
+    @property
+    def xi_hat(self) -> float | np.ndarray:
+        """Estimate of xi (1 = no fault): a float, or per joint a view (nv,)."""
+        n = self._n
+        if self.law == "per_joint":
+            return self._st[2 * n :]
+        return float(self._st[n + 1])
+
+    @xi_hat.setter
+    def xi_hat(self, value: float | np.ndarray) -> None:
+        n = self._n
+        if self.law == "per_joint":
+            self._st[2 * n :] = value
+        else:
+            self._st[n + 1] = value
 
     def states(self) -> dict[str, np.ndarray | float]:
         """The controller's own states, copied: ``chi``, ``K_hat``, ``xi_hat``."""
@@ -173,14 +257,7 @@ class AdaptiveDSMC:
 
     def state_vector(self, out: np.ndarray) -> None:
         """Write chi, K_hat, xi_hat into ``out`` (size nv + 2, or 3 nv per joint)."""
-        n = self._n
-        out[:n] = self.chi
-        if self.law == "per_joint":
-            out[n : 2 * n] = self.K_hat
-            out[2 * n :] = self.xi_hat
-        else:
-            out[n] = self.K_hat
-            out[n + 1] = self.xi_hat
+        out[:] = self._st
 
     # ----------------------------------------------------------------- update
     def update(
@@ -217,6 +294,21 @@ class AdaptiveDSMC:
             ok = False
         if not ok:
             q, v, q_ref, v_ref, a_ref = self._coerce(q, v, q_ref, v_ref, a_ref)
+        model, data = self._model, self._data
+        qp = q if self._plain_q else self._config(q)
+        H = pin.crba(model, data, qp)
+        C = pin.computeCoriolisMatrix(model, data, qp, v)
+        G = pin.computeGeneralizedGravity(model, data, qp)
+        if self._compiled:
+            F = self.robot.friction(v) if self._friction else self._zeros
+            minv = pin.computeMinverse(model, data, qp) if self._auto_layer else self._eye
+            tau = np.empty(self._n)
+            if _kernels.dsmc_step(
+                q, v, q_ref, v_ref, a_ref, H, C, G, F, minv, self._st, self._p, tau
+            ):
+                self._raise_non_finite(q, v, q_ref, v_ref, a_ref)
+            self._steps += 1
+            return tau
         g = self.gains
         l = self._l
         ez = v - v_ref
@@ -230,12 +322,6 @@ class AdaptiveDSMC:
         f = l * ez
         f += chi_dot
         f -= a_ref
-
-        model, data = self._model, self._data
-        qp = self._config(q)
-        H = pin.crba(model, data, qp)
-        C = pin.computeCoriolisMatrix(model, data, qp, v)
-        G = pin.computeGeneralizedGravity(model, data, qp)
         # w = g + H f + C J with g = -C q' - G - F
         w = H @ f
         w += C @ (J - v)
@@ -248,8 +334,12 @@ class AdaptiveDSMC:
             tau = self._paper(w, J, qp, q, v, q_ref, v_ref, a_ref)
         self.chi += self.dt * chi_dot
         self._steps += 1
-        self.time = self._steps * self.dt
         return tau
+
+    @property
+    def time(self) -> float:
+        """Controller time [s]: the number of updates since reset times dt."""
+        return self._steps * self.dt
 
     def _switch(self, J: np.ndarray, gain, qp: np.ndarray) -> np.ndarray:
         """sgn(J), or sat(J / phi) with a fixed or period-sized ("auto") layer."""

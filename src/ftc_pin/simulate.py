@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 from tqdm.auto import tqdm
 
+from . import _kernels
 from .disturbances import Disturbance
 from .exceptions import DivergenceError, FaultError, FtcPinError, GainError
 from .faults import ActuatorFault
@@ -285,6 +286,11 @@ def simulate(
     controller.reset()
     h = dt / substeps
     rk4 = integrator == "rk4"
+    # the RK4 stage arithmetic in compiled loops when numba is there (same results)
+    fast = _kernels.HAVE_NUMBA
+    stage, combine = _kernels.rk4_stage, _kernels.rk4_combine
+    h2, h6 = 0.5 * h, h / 6.0
+    q2, v2, q3, v3, q4, v4 = (np.empty(n) for _ in range(6))
     chunk = max(1, steps // 200)
     bar = tqdm(
         total=steps,
@@ -333,7 +339,18 @@ def simulate(
                     v[mask] = 0.0  # the joint is caught and held
             ts = tk
             for _ in range(substeps):
-                if rk4:
+                if rk4 and fast:
+                    q = q.copy()  # the recorded rows must not change
+                    v = v.copy()
+                    a1 = accel(ts, q, v, tau_a, lock)
+                    stage(q, v, v, a1, h2, q2, v2)
+                    a2 = accel(ts + h2, q2, v2, tau_a, lock)
+                    stage(q, v, v2, a2, h2, q3, v3)
+                    a3 = accel(ts + h2, q3, v3, tau_a, lock)
+                    stage(q, v, v3, a3, h, q4, v4)
+                    a4 = accel(ts + h, q4, v4, tau_a, lock)
+                    combine(q, v, v2, v3, v4, a1, a2, a3, a4, h6)
+                elif rk4:
                     a1 = accel(ts, q, v, tau_a, lock)
                     q2 = q + 0.5 * h * v
                     v2 = v + 0.5 * h * a1
