@@ -196,3 +196,21 @@ def test_campaign_cli(plan, tmp_path, capsys):
     assert main(["campaign", "report", str(out)]) == 0
     assert main(["campaign", str(tmp_path / "missing.toml")]) == 2
     assert "cannot read the campaign file" in capsys.readouterr().err
+
+
+def test_several_fault_kinds_expand_into_the_grid(plan, tmp_path):
+    text = PLAN.replace(
+        'kind = "loss_of_effectiveness"', 'kind = ["loss_of_effectiveness", "bias"]'
+    )
+    text = text.replace("random = { count = 1, factor = [0.2, 0.9], onset = [0.4, 0.8] }", "")
+    p = tmp_path / "kinds.toml"
+    p.write_text(text)
+    c = Campaign.from_toml(p)
+    specs = c.scenarios()
+    assert len(specs) == 2 * 2 * 2 * 2  # controllers x kinds x joints x factors
+    assert {s.fault_kind for s in specs} == {"loss_of_effectiveness", "bias"}
+    row = run_scenario(next(s for s in specs if s.fault_kind == "bias"))
+    assert row["status"] == "ok" and row["fault_kind"] == "bias"
+    p.write_text(text.replace('"bias"', '"melted"'))
+    with pytest.raises(CampaignError, match="faults.kind = 'melted'"):
+        Campaign.from_toml(p)

@@ -28,7 +28,7 @@ The TOML form (see ``examples/campaign_two_link.toml``)::
     gains = "two_link_tuned"        # a preset of the kind's gains class, or a table of values
 
     [faults]
-    kind = "loss_of_effectiveness"
+    kind = "loss_of_effectiveness"  # or a list, e.g. ["loss_of_effectiveness", "bias"]
     joints = ["joint1", "joint2"]
     factors = [0.1, 0.2, 0.5, 1.0]
     onsets = [7.0]
@@ -129,8 +129,9 @@ class FaultSet:
     """The faults to try: a grid (joints x factors x onsets) and/or random samples.
 
     Attributes:
-        kind: ``loss_of_effectiveness`` (factor = e), ``stuck`` (factor = value [N m]),
-            ``bias`` (factor = bias [N m]) or ``locked`` (factor ignored).
+        kinds: one or more of ``loss_of_effectiveness`` (factor = e), ``stuck``
+            (factor = value [N m]), ``bias`` (factor = bias [N m]) and ``locked``
+            (factor ignored); the grid and the random draws cover each kind.
         joints: joint names (or indices) for the grid and the random draws.
         factors: factor values of the grid.
         onsets: onset times of the grid [s].
@@ -140,7 +141,7 @@ class FaultSet:
         healthy: also run each controller without fault.
     """
 
-    kind: str = "loss_of_effectiveness"
+    kinds: tuple[str, ...] = ("loss_of_effectiveness",)
     joints: tuple[str | int, ...] = ()
     factors: tuple[float, ...] = ()
     onsets: tuple[float, ...] = ()
@@ -220,11 +221,11 @@ class Campaign:
                 )
         if len({c.name for c in self.controllers}) != len(self.controllers):
             raise CampaignError(f"{where}: controller names must be unique")
-        if self.faults.kind not in FAULT_KINDS:
-            raise CampaignError(
-                f"{where}: faults.kind = {self.faults.kind!r}; expected one of "
-                f"{', '.join(FAULT_KINDS)}"
-            )
+        for kind in self.faults.kinds:
+            if kind not in FAULT_KINDS:
+                raise CampaignError(
+                    f"{where}: faults.kind = {kind!r}; expected one of {', '.join(FAULT_KINDS)}"
+                )
         for r in self.robots:
             kind = r.reference.get("kind")
             if kind not in REFERENCE_KINDS:
@@ -236,29 +237,32 @@ class Campaign:
             raise CampaignError(f"{where}: duration and dt must be > 0")
 
     # ------------------------------------------------------------- expansion
-    def fault_list(self) -> list[tuple[str | int | None, float | None, float | None]]:
-        """(joint, factor, onset) of every fault, grid first, then random draws."""
+    def fault_list(self) -> list[tuple[str | None, str | int | None, float | None, float | None]]:
+        """(kind, joint, factor, onset) of every fault: healthy, grid, then random draws."""
         f = self.faults
-        out: list[tuple[str | int | None, float | None, float | None]] = []
+        out: list[tuple[str | None, str | int | None, float | None, float | None]] = []
         if f.healthy:
-            out.append((None, None, None))
-        for j in f.joints:
-            for factor in f.factors:
-                for onset in f.onsets:
-                    out.append((j, float(factor), float(onset)))
+            out.append((None, None, None, None))
+        for kind in f.kinds:
+            for j in f.joints:
+                for factor in f.factors:
+                    for onset in f.onsets:
+                        out.append((kind, j, float(factor), float(onset)))
         if f.random_count:
             if not f.joints:
                 raise CampaignError(f"campaign {self.name!r}: random faults need faults.joints")
             rng = np.random.default_rng(self.seed)
-            for _ in range(f.random_count):
-                j = f.joints[int(rng.integers(len(f.joints)))]
-                out.append(
-                    (
-                        j,
-                        float(np.round(rng.uniform(*f.random_factor), 6)),
-                        float(np.round(rng.uniform(*f.random_onset), 6)),
+            for kind in f.kinds:
+                for _ in range(f.random_count):
+                    j = f.joints[int(rng.integers(len(f.joints)))]
+                    out.append(
+                        (
+                            kind,
+                            j,
+                            float(np.round(rng.uniform(*f.random_factor), 6)),
+                            float(np.round(rng.uniform(*f.random_onset), 6)),
+                        )
                     )
-                )
         return out
 
     def scenarios(self, *, keep_series: bool = False) -> list[ScenarioSpec]:
@@ -266,12 +270,12 @@ class Campaign:
         out = []
         for r in self.robots:
             for c in self.controllers:
-                for joint, factor, onset in self.fault_list():
+                for kind, joint, factor, onset in self.fault_list():
                     out.append(
                         ScenarioSpec(
                             robot=r,
                             controller=c,
-                            fault_kind=None if joint is None else self.faults.kind,
+                            fault_kind=kind,
                             fault_joint=joint,
                             factor=factor,
                             onset=onset,
@@ -354,8 +358,9 @@ class Campaign:
         check(fd, ("kind", "joints", "factors", "onsets", "random", "healthy"), "faults")
         rnd = fd.get("random", {})
         check(rnd, ("count", "factor", "onset"), "faults.random")
+        kinds = fd.get("kind", "loss_of_effectiveness")
         faults = FaultSet(
-            kind=str(fd.get("kind", "loss_of_effectiveness")),
+            kinds=(kinds,) if isinstance(kinds, str) else tuple(str(k) for k in kinds),
             joints=tuple(fd.get("joints", ())),
             factors=tuple(float(x) for x in fd.get("factors", ())),
             onsets=tuple(float(x) for x in fd.get("onsets", ())),

@@ -33,6 +33,34 @@ def _failed_claims(rep: Reproduction, label: str) -> list[str]:
     return out
 
 
+def _dt_spread(rep: Reproduction) -> float:
+    """Largest |time at dt - time at dt/2| over the finite pairs of the time-step check."""
+    spread = 0.0
+    for case, half in rep.dt_check.items():
+        full = rep.outcomes[("documented", case)]
+        if full.diverged or half.diverged:
+            return math.inf
+        for j in full.times:
+            for a, b in zip(full.times[j], half.times[j]):
+                if math.isfinite(a) and math.isfinite(b):
+                    spread = max(spread, abs(a - b))
+    return spread
+
+
+def _half_step_meets(rep: Reproduction) -> bool:
+    """Whether the documented gains meet every claim at dt / 2 as well."""
+    from .paper import claim_met
+
+    for case, half in rep.dt_check.items():
+        if half.diverged:
+            return False
+        for j, claims in TABLE1_CLAIMS[case].items():
+            for claim, val in zip(claims, half.times[j]):
+                if claim_met(claim, val) is False:
+                    return False
+    return bool(rep.dt_check)
+
+
 def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path:
     """Write the Markdown page; figures are linked relative to the page."""
     from .reproduce import gain_sets
@@ -164,6 +192,19 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         f"The documented gains at dt = {s.dt:g} s and at half that step (same definitions):",
         "",
         rep.dt_check_markdown(),
+        f"Halving the step moves individual times by up to {_dt_spread(rep):.2f} s; "
+        + (
+            "every claim holds at both steps. "
+            if _half_step_meets(rep)
+            else "**some claims fail at the half step.** "
+        )
+        + "Part of that spread is not the step at all. With pure "
+        "sgn(J) switching a difference of one rounding error in J flips a sign, and runs "
+        "that agree to 1e-9 rad for the first seconds then separate by millimetres "
+        "(`performance.md`, trajectory agreement). The same holds between the compiled "
+        "(numba) and numpy backends of `AdaptiveDSMC`; this page was written with the "
+        f"{rep.backend} backend.",
+        "",
         "## Figures",
         "",
         "The paper's Figures 1-4 (position and speed tracking) and 5-8 (control torque), "

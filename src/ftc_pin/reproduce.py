@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from . import _kernels
 from .exceptions import DivergenceError
 from .gains import DSMCGains
 from .metrics import (
@@ -167,6 +168,7 @@ class Reproduction:
     dt_check: dict[int, CaseOutcome]
     files: list[Path]
     wall_time: float
+    backend: str = "numba" if _kernels.HAVE_NUMBA else "numpy"
 
     # ------------------------------------------------------------ tables
     def table1_rows(self) -> list[dict[str, object]]:
@@ -209,12 +211,13 @@ class Reproduction:
         return clean(
             {
                 "settings": asdict(self.settings),
-                "gains": {k: _gains_dict(g) for k, g in gain_sets().items()},
+                "gains": {k: asdict(g) for k, g in gain_sets().items()},
                 "definitions": _DEFINITIONS,
                 "table1": self.table1_rows(),
                 "runs": [asdict(o) for o in self.outcomes.values()],
                 "dt_check": [asdict(o) for o in self.dt_check.values()],
                 "wall_time_s": self.wall_time,
+                "controller_backend": self.backend,
                 "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
             }
         )
@@ -296,11 +299,6 @@ def _fmt_time(x: float | None, o: CaseOutcome) -> str:
 
 def _fmt_meets(m: bool | None) -> str:
     return "" if m is None else ("yes" if m else "**no**")
-
-
-def _gains_dict(g: DSMCGains) -> dict[str, object]:
-    d = asdict(g)
-    return d
 
 
 _DEFINITIONS = {
