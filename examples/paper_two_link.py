@@ -61,12 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.view or args.html:
         from ftc_pin.viewer import FaultViewer
 
-        viewer = FaultViewer(res.robot)
-        if args.html:
-            print(f"  wrote {viewer.save_html(res, args.html)}")
-        if args.view:  # pragma: no cover - interactive
-            print(f"  open {viewer.url} (fault at {PAPER_FAULT_TIME:g} s)")
-            viewer.play(res)
+        with FaultViewer(res.robot) as viewer:  # stops the MeshCat server it started
+            if args.html:
+                print(f"  wrote {viewer.save_html(res, args.html)}")
+            if args.view:  # pragma: no cover - interactive
+                print(f"  open {viewer.url} (fault at {PAPER_FAULT_TIME:g} s)")
+                viewer.play(res)
     return 0
 
 

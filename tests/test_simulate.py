@@ -144,3 +144,23 @@ def test_metrics_on_a_known_signal(two_link):
     np.testing.assert_array_equal(res.control_energy(), 0.0)
     np.testing.assert_allclose(res.rms_error(0.0, 0.0), 0.0)
     assert res.max_error()[0] == pytest.approx(np.abs(res.q[:, 0]).max())
+
+
+def test_settling_needs_min_hold(two_link):
+    """Settling counts only if the final in-band stretch lasts min_hold before the end."""
+    from ftc_pin.baselines import ComputedTorquePD, CTCGains
+
+    dt = 1e-3
+    ctrl = ComputedTorquePD(two_link, CTCGains.two_link(), dt)
+    res = simulate(
+        two_link, ctrl, Sinusoid(0.0, 0.0, n=2), duration=1.0, dt=dt, q0=np.array([0.1, 0.0])
+    )
+    t_s = settling_time(res, 0, position_band=0.02, speed_band=math.inf)
+    assert 0.1 < t_s < 0.5  # critically damped at 10 rad/s from 0.1 rad
+    assert (
+        settling_time(res, 0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s - 0.01)
+        == t_s
+    )
+    assert math.isinf(
+        settling_time(res, 0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s + 0.01)
+    )

@@ -16,6 +16,7 @@ The TOML form (see ``examples/campaign_two_link.toml``)::
     duration = 15.0
     dt = 1e-4
     seed = 0
+    min_hold = 1.0                  # recovered = in the bands for good, for >= 1 s
 
     [[robots]]
     source = "two_link"
@@ -166,6 +167,7 @@ class ScenarioSpec:
     disturbance: Mapping[str, Any] | None
     position_band: float
     speed_band: float
+    min_hold: float = 1.0
     keep_series: bool = False
 
     @property
@@ -206,6 +208,7 @@ class Campaign:
     seed: int = 0
     position_band: float = 0.02
     speed_band: float = 0.1
+    min_hold: float = 1.0
 
     def __post_init__(self) -> None:
         where = f"campaign {self.name!r}"
@@ -284,6 +287,7 @@ class Campaign:
                             disturbance=self.disturbance,
                             position_band=self.position_band,
                             speed_band=self.speed_band,
+                            min_hold=self.min_hold,
                             keep_series=keep_series,
                         )
                     )
@@ -325,7 +329,11 @@ class Campaign:
 
         check(data, ("campaign", "robots", "controllers", "faults", "disturbance"), "")
         head = data.get("campaign", {})
-        check(head, ("name", "duration", "dt", "seed", "position_band", "speed_band"), "campaign")
+        check(
+            head,
+            ("name", "duration", "dt", "seed", "position_band", "speed_band", "min_hold"),
+            "campaign",
+        )
         robots = []
         for i, r in enumerate(need(data, "robots", "")):
             where = f"robots[{i}]"
@@ -389,6 +397,7 @@ class Campaign:
                 seed=int(head.get("seed", 0)),
                 position_band=float(head.get("position_band", 0.02)),
                 speed_band=float(head.get("speed_band", 0.1)),
+                min_hold=float(head.get("min_hold", 1.0)),
             )
         except CampaignError as exc:
             raise CampaignError(f"{source}: {exc}") from None
@@ -513,7 +522,12 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
         end = float(res.t[-1])
         ft = [
             settling_time(
-                res, j, start=onset, position_band=spec.position_band, speed_band=spec.speed_band
+                res,
+                j,
+                start=onset,
+                position_band=spec.position_band,
+                speed_band=spec.speed_band,
+                min_hold=spec.min_hold,
             )
             for j in range(robot.nv)
         ]

@@ -72,15 +72,24 @@ def settling_time(
     start: float = 0.0,
     position_band: float = DEFAULT_POSITION_BAND,
     speed_band: float = DEFAULT_SPEED_BAND,
+    min_hold: float = 0.0,
 ) -> float:
-    """Time after ``start`` [s] until joint errors enter the bands for good (inf if never)."""
+    """Time after ``start`` [s] until joint errors enter the bands for good (inf if never).
+
+    ``min_hold`` [s]: the final stretch inside the bands must last at least this
+    long before the end of the run to count (a run that only touches the bands
+    in its last samples has not recovered).
+    """
     i = result.joint(joint)
     w = _window(result, start, math.inf)
     ok = (np.abs(result.z[w, i]) <= position_band) & (np.abs(result.z_dot[w, i]) <= speed_band)
     k = _last_exit(ok)
     if k is None:
         return math.inf
-    return float(result.t[w][k] - result.t[w][0]) if k > 0 else 0.0
+    t = result.t[w]
+    if t[-1] - t[k] < min_hold:
+        return math.inf
+    return float(t[k] - t[0]) if k > 0 else 0.0
 
 
 def fault_tolerance_time(
