@@ -80,6 +80,12 @@ _CUE_HTML = """
 """
 
 
+def _rot_z(angle: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = pin.utils.rotate("z", angle)
+    return T
+
+
 class FaultViewer:
     """A MeshCat scene for one robot: the arm, a red copy for faults, and a ghost.
 
@@ -125,6 +131,9 @@ class FaultViewer:
         self.ghost = ghost
         for gname, _ in self._layers["fault"][2]:
             self.vis[f"fault/visuals/{gname}"].set_property("visible", False)
+        # MeshCat's default camera looks along -x; turn it to look along +y, so that an
+        # arm moving in the x-z plane (the paper's two-link arm) is seen face-on
+        self.vis["/Cameras/default"].set_transform(_rot_z(-np.pi / 2))
         if open:  # pragma: no cover - needs a browser
             self.vis.open()
 
