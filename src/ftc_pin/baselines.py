@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controller import AdaptiveDSMC
-from .exceptions import DimensionError, GainError, NonFiniteError
+from .exceptions import GainError
 from .gains import DSMCGains, _positive
 from .robot import Robot
 
@@ -125,16 +125,8 @@ class _ModelBased:
         self._steps = 0
 
     def _check(self, *vectors: np.ndarray) -> tuple[np.ndarray, ...]:
-        out = []
-        for name, x in zip(("q", "v", "q_ref", "v_ref", "a_ref"), vectors):
-            arr = np.asarray(x, dtype=float)
-            if arr.shape != (self._n,):
-                raise DimensionError(name, arr.shape, (self._n,))
-            if not arr @ arr < math.inf:
-                i = int(np.flatnonzero(~np.isfinite(arr))[0])
-                raise NonFiniteError(name, i, float(arr[i]), self.robot.joint_names[i])
-            out.append(arr)
-        return tuple(out)
+        names = ("q", "v", "q_ref", "v_ref", "a_ref")
+        return tuple(self.robot.check_vector(n, x) for n, x in zip(names, vectors))
 
     def _terms(self, q: np.ndarray, v: np.ndarray):
         qp = self.robot.configuration(q)

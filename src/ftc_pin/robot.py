@@ -138,6 +138,16 @@ class Robot:
         self._continuous = [
             (j.idx_q, j.idx_v) for j in joints if j.shortname() in _CONTINUOUS_SHORTNAMES
         ]
+        # Pinocchio q index of every non-continuous dof, and the dof it comes from
+        self._plain_idx = np.array(
+            [
+                (j.idx_q + k, j.idx_v + k)
+                for j in joints
+                if j.shortname() not in _CONTINUOUS_SHORTNAMES
+                for k in range(j.nv)
+            ],
+            dtype=int,
+        ).reshape(-1, 2)
         # per-dof index into Pinocchio's q for the limits (continuous joints: none)
         lower = np.full(self.nv, -np.inf)
         upper = np.full(self.nv, np.inf)
@@ -214,14 +224,10 @@ class Robot:
         if not self._continuous:
             return q
         out = np.empty(self.nq)
-        jq = 0
-        for j in list(self.model.joints)[1:]:
-            if j.shortname() in _CONTINUOUS_SHORTNAMES:
-                out[j.idx_q] = np.cos(q[j.idx_v])
-                out[j.idx_q + 1] = np.sin(q[j.idx_v])
-            else:
-                out[j.idx_q : j.idx_q + j.nq] = q[j.idx_v : j.idx_v + j.nv]
-            jq += j.nq
+        out[self._plain_idx[:, 0]] = q[self._plain_idx[:, 1]]
+        for iq, iv in self._continuous:
+            out[iq] = np.cos(q[iv])
+            out[iq + 1] = np.sin(q[iv])
         return out
 
     def neutral(self) -> np.ndarray:
