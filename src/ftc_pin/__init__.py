@@ -1,15 +1,32 @@
 """ftc_pin: fault-tolerant control of robot manipulators, on Pinocchio.
 
-The data flow, one module each: a URDF becomes a :class:`Robot`
-(:mod:`ftc_pin.robot`), which feeds a controller (:mod:`ftc_pin.controller`);
-faults (:mod:`ftc_pin.faults`) sit between controller and plant; the simulator
-(:mod:`ftc_pin.simulate`) integrates the plant; a result goes to
-:mod:`ftc_pin.metrics` and :mod:`ftc_pin.plotting`.
+The package follows the data flow, one home per stage:
+
+- :mod:`ftc_pin.robot`: a URDF becomes a :class:`Robot` (pre-check, Pinocchio model, loading);
+- :mod:`ftc_pin.control`: controllers (:class:`Controller` is the base to extend), the
+  adaptive DSMC law (:mod:`ftc_pin.control.law`, its only implementation), gains, baselines;
+- :mod:`ftc_pin.references`, :mod:`ftc_pin.disturbances`: what the arm tracks and what
+  pushes it;
+- :mod:`ftc_pin.faults`: stages on the actuation path between controller and plant;
+- :mod:`ftc_pin.sim`: the closed loop (:func:`simulate`), its integrators, the
+  :class:`SimulationResult`, and :class:`Scenario`, the one description of a run;
+- :mod:`ftc_pin.analysis`: metrics (pure functions of arrays) and figures;
+- :mod:`ftc_pin.viewer`: MeshCat replays;
+- :mod:`ftc_pin.studies`: the paper's reproduction, the Panda example, campaigns, the
+  runner; :mod:`ftc_pin.cli` on top.
+
+The names below are the public surface; the extension points are the base
+classes :class:`Controller`, :class:`ActuatorFault`, :class:`Schedule`,
+:class:`Reference` and :class:`Disturbance`.
 """
 
-from .controller import AdaptiveDSMC
-from .disturbances import FunctionDisturbance, SinusoidalVelocityDisturbance
+from .control.base import Controller
+from .control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
+from .control.dsmc import AdaptiveDSMC, DSMCOptions, FixedDSMC
+from .control.gains import DSMCGains
+from .disturbances import Disturbance, FunctionDisturbance, SinusoidalVelocityDisturbance
 from .exceptions import (
+    CampaignError,
     DimensionError,
     DivergenceError,
     FaultError,
@@ -20,29 +37,39 @@ from .exceptions import (
     UnsupportedJointError,
     UrdfError,
 )
-from .faults import (
+from .faults.actuator import (
+    ActuatorFault,
     BiasActuator,
-    Intermittent,
     LockedJoint,
     LossOfEffectiveness,
-    Ramp,
-    Step,
     StuckActuator,
 )
-from .gains import DSMCGains
-from .references import MinimumJerk, Sinusoid
-from .robot import Robot, load_robot
-from .simulate import SimulationResult, simulate
+from .faults.schedules import Intermittent, Ramp, Schedule, Step
+from .faults.spec import make_fault
+from .references import MinimumJerk, MinimumJerkPath, Reference, Sinusoid
+from .robot.loading import load_robot
+from .robot.model import Robot
+from .sim.loop import simulate
+from .sim.result import SimulationResult
+from .sim.scenario import Scenario
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
+    "ActuatorFault",
     "AdaptiveDSMC",
     "BiasActuator",
+    "CTCGains",
+    "CampaignError",
+    "ComputedTorquePD",
+    "Controller",
     "DSMCGains",
+    "DSMCOptions",
     "DimensionError",
+    "Disturbance",
     "DivergenceError",
     "FaultError",
+    "FixedDSMC",
     "FtcPinError",
     "FunctionDisturbance",
     "GainError",
@@ -51,17 +78,24 @@ __all__ = [
     "LockedJoint",
     "LossOfEffectiveness",
     "MinimumJerk",
+    "MinimumJerkPath",
     "NonFiniteError",
     "Ramp",
+    "Reference",
     "Robot",
+    "SMCGains",
+    "Scenario",
+    "Schedule",
     "SimulationResult",
     "Sinusoid",
     "SinusoidalVelocityDisturbance",
+    "SlidingModeControl",
     "Step",
     "StuckActuator",
     "UnsupportedJointError",
     "UrdfError",
     "__version__",
     "load_robot",
+    "make_fault",
     "simulate",
 ]

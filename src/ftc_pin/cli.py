@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from .exceptions import FtcPinError
-from .robot import BUNDLED_ROBOTS, load_robot
+from .robot.loading import BUNDLED_ROBOTS, load_robot
+from .studies.runner import Interrupted
+
+log = logging.getLogger("ftc_pin")
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -18,8 +22,9 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import ReproductionSettings, reproduce, summary_text
+    from .studies.paper.reproduce import ReproductionSettings, reproduce, summary_text
 
+    _check_out_dir(args.out)
     settings = ReproductionSettings(dt=args.dt, substeps=args.substeps)
     rep = reproduce(
         args.out,
@@ -27,27 +32,30 @@ def _reproduce(args: argparse.Namespace) -> int:
         workers=args.workers,
         check_dt=args.check_dt,
         figures=not args.no_figures,
-        doc=args.doc,
         progress=None,
     )
+    if args.doc is not None:
+        from .studies.paper.report import write_reproduction_doc
+
+        rep.files.append(write_reproduction_doc(rep, Path(args.doc), Path(args.out)))
     print(summary_text(rep))
     return 0
 
 
 def _animate(args: argparse.Namespace) -> int:
-    from .gains import DSMCGains
+    from .control.gains import DSMCGains
     from .viewer import FaultViewer
 
     if args.robot == "panda":
-        from .scenarios import panda_fault_scenario
+        from .studies.panda import panda_fault_scenario
 
         law = args.law or "per_joint"
         gains = DSMCGains.panda_1khz() if law == "per_joint" else DSMCGains.two_link_tuned()
         scenario = panda_fault_scenario(dt=args.dt or 1e-3, law=law, gains=gains)
     else:
-        from .paper import paper_scenario
+        from .studies.paper.cases import paper_scenario
 
-        gains = getattr(DSMCGains, args.gains)()
+        gains = {"two_link_tuned": DSMCGains.two_link_tuned, "paper": DSMCGains.paper}[args.gains]()
         options = {"law": args.law} if args.law else {}
         scenario = paper_scenario(args.case, gains, args.dt or 1e-4, **options)
     print(f"simulating {scenario.name} ...", flush=True)
@@ -66,7 +74,7 @@ def _animate(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from .campaign import Campaign, report, run_campaign
+    from .studies.campaign import load_campaign, report, run_campaign
 
     if args.plan == "report":
         if not args.dir:
@@ -75,7 +83,7 @@ def _campaign(args: argparse.Namespace) -> int:
             print(f"wrote {path}")
         print((Path(args.dir) / "summary.md").read_text())
         return 0
-    campaign = Campaign.from_toml(args.plan)
+    campaign = load_campaign(args.plan)
     out = Path(args.out or f"campaign-{campaign.name}")
     result = run_campaign(
         campaign,
@@ -83,6 +91,7 @@ def _campaign(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         keep_series=args.keep_series,
+        retry_failed=not args.keep_failed,
         progress=None,
     )
     where = f"Dask cluster {args.scheduler}" if args.scheduler else "local process pool"
@@ -96,13 +105,67 @@ def _campaign(args: argparse.Namespace) -> int:
         f"table: {out / 'results.csv'} and {out / 'results.parquet'}; "
         f"plots: ftc-pin campaign report {out}"
     )
+    if result.failed:
+        print(
+            f"ftc-pin: error: {result.failed} scenario(s) failed for a reason other than "
+            f"divergence; see the 'error' column of {out / 'results.csv'}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
+
+
+def _check_out_dir(out: str) -> None:
+    """Fail before any work if ``out`` cannot be a folder we write into."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise FtcPinError(f"--out {out}: exists and is not a folder")
+    parent = p.resolve().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise FtcPinError(f"--out {out}: {parent} is not a folder")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n}: expected an integer >= 1")
+    return n
+
+
+def _positive_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (x > 0 and x < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text}: expected a finite number > 0")
+    return x
+
+
+def _setup_logging(path: str | None) -> None:
+    """Progress and notes to stderr, and to ``path`` when given."""
+    if log.handlers:
+        return
+    log.setLevel(logging.INFO)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
+    log.addHandler(handler)
+    if path:
+        fh = logging.FileHandler(path)
+        fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        log.addHandler(fh)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ftc-pin", description="Fault-tolerant control of robot manipulators on Pinocchio."
     )
+    parser.add_argument("--log", default=None, help="also write progress and notes to this file")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print a robot's joints, limits and friction")
     p.add_argument(
@@ -119,9 +182,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the paper's four cases (printed and documented gains), write Table 1 and figures",
     )
     p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
-    p.add_argument("--dt", type=float, default=1e-4, help="control period [s] (default: 1e-4)")
-    p.add_argument("--substeps", type=int, default=1, help="plant steps per control period")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument(
+        "--dt", type=_positive_float, default=1e-4, help="control period [s] (default: 1e-4)"
+    )
+    p.add_argument(
+        "--substeps", type=_positive_int, default=1, help="plant steps per control period"
+    )
+    p.add_argument(
+        "--workers", type=_positive_int, default=None, help="processes (default: all cores)"
+    )
     p.add_argument("--check-dt", action="store_true", help="also run the documented gains at dt/2")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--doc", default=None, help="also write the Markdown page to this path")
@@ -153,11 +222,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--dt",
-        type=float,
+        type=_positive_float,
         default=None,
         help="control period [s] (default: 1e-4 two_link, 1e-3 panda)",
     )
-    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
+    p.add_argument(
+        "--fps", type=_positive_float, default=30.0, help="animation frames per second"
+    )
     p.add_argument("--out", default="replay.html", help="the HTML file to write")
     p.add_argument(
         "--meshes",
@@ -178,8 +249,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", nargs="?", default=None, help="with 'report': the campaign folder")
     p.add_argument("--out", default=None, help="output folder (default: campaign-NAME)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address, tcp://host:8786")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: all)")
+    p.add_argument(
+        "--workers", type=_positive_int, default=None, help="local processes (default: all)"
+    )
     p.add_argument("--keep-series", action="store_true", help="keep each run's time series")
+    p.add_argument(
+        "--keep-failed", action="store_true", help="do not retry rows that failed in a former run"
+    )
     p.set_defaults(func=_campaign)
     return parser
 
@@ -188,7 +264,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _setup_logging(args.log)
+    except OSError as exc:
+        print(f"ftc-pin: error: --log {args.log}: {exc.strerror}", file=sys.stderr)
+        return 2
+    try:
         return int(args.func(args))
+    except Interrupted as exc:
+        print(f"ftc-pin: {exc}; finished runs were kept", file=sys.stderr)
+        return 128 + exc.signum
     except FtcPinError as exc:
         print(f"ftc-pin: error: {exc}", file=sys.stderr)
         return 2

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = [
+    "CampaignError",
     "DimensionError",
     "DivergenceError",
     "FaultError",
@@ -25,7 +26,16 @@ __all__ = [
 
 
 class FtcPinError(Exception):
-    """Base class of every error raised by ftc_pin."""
+    """Base class of every error raised by ftc_pin.
+
+    Every error of the family survives ``pickle`` with its type, message and
+    attributes, so an error raised in a worker process reaches the caller
+    intact instead of breaking the pool.
+    """
+
+    def __reduce__(self):
+        state = {k: _picklable(v) for k, v in self.__dict__.items()}
+        return (_restore, (type(self), self.args, state))
 
 
 class UrdfError(FtcPinError, ValueError):
@@ -55,6 +65,7 @@ class UrdfError(FtcPinError, ValueError):
         super().__init__(f"{where}: {what}{problem}")
 
 
+
 class UnsupportedJointError(UrdfError):
     """A joint type (or feature such as ``<mimic>``) that ftc_pin does not support."""
 
@@ -66,7 +77,9 @@ class JointNotFoundError(FtcPinError, KeyError):
         self.name = name
         self.valid = tuple(valid)
         ctx = f" ({context})" if context else ""
+        self.context = context
         super().__init__(f"no joint {name!r}{ctx}; valid joints are: {', '.join(self.valid)}")
+
 
     def __str__(self) -> str:  # KeyError quotes its message otherwise
         return str(self.args[0])
@@ -82,6 +95,7 @@ class DimensionError(FtcPinError, ValueError):
         super().__init__(f"{name} has shape {shape}, expected {expected}")
 
 
+
 class NonFiniteError(FtcPinError, ValueError):
     """An input holds NaN or infinity."""
 
@@ -94,6 +108,7 @@ class NonFiniteError(FtcPinError, ValueError):
         super().__init__(f"{name} is not finite at {at}: {value!r}")
 
 
+
 class GainError(FtcPinError, ValueError):
     """A controller gain outside its valid range."""
 
@@ -104,8 +119,13 @@ class GainError(FtcPinError, ValueError):
         super().__init__(f"gain {name} = {value!r} is invalid: expected {expected}")
 
 
+
 class FaultError(FtcPinError, ValueError):
     """A fault, disturbance or reference described with invalid values."""
+
+
+class CampaignError(FtcPinError, ValueError):
+    """A campaign description or its stored rows are malformed; the message names file and key."""
 
 
 class DivergenceError(FtcPinError, RuntimeError):
@@ -127,7 +147,28 @@ class DivergenceError(FtcPinError, RuntimeError):
         self.joint = joint
         self.quantity = quantity
         self.value = value
+        self.reason = reason
         super().__init__(
             f"simulation diverged at t = {time:.6g} s (step {step}): "
             f"{quantity} of joint {joint!r} is {value:.6g} ({reason})"
         )
+
+
+
+def _picklable(value: object) -> object:
+    """``value`` if it pickles, else its ``repr`` (a bad value can be anything)."""
+    import pickle
+
+    try:
+        pickle.dumps(value)
+    except Exception:
+        return repr(value)
+    return value
+
+
+def _restore(cls: type, args: tuple, state: dict) -> FtcPinError:
+    """Rebuild an error from its message and attributes, without calling its ``__init__``."""
+    err = cls.__new__(cls)
+    Exception.__init__(err, *args)
+    err.__dict__.update(state)
+    return err

@@ -28,8 +28,8 @@ import pinocchio as pin
 from .exceptions import FtcPinError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .robot import Robot
-    from .simulate import SimulationResult
+    from .robot.model import Robot
+    from .sim.result import SimulationResult
 
 __all__ = ["FaultViewer"]
 

@@ -2,8 +2,13 @@
 
 - :class:`ComputedTorquePD`: computed-torque control with PD feedback, the standard baseline.
 - :class:`SlidingModeControl`: classical SMC on S = z' + l z with a fixed switching gain.
-- :class:`FixedDSMC`: the paper's DSMC with its adaptation switched off (K_hat and xi_hat
-  held at K0 and xi0): the ablation that shows what adaptation buys.
+
+The DSMC with its adaptation switched off, :class:`~ftc_pin.control.dsmc.FixedDSMC`,
+lives beside the adaptive law in :mod:`ftc_pin.control.dsmc`.
+
+The named presets are hand-picked starting points, not tuned: they were
+chosen by rule of thumb (a natural frequency, a switching gain) for one robot
+at one rate, and a fair comparison must not use them as they are.
 
 Every model term comes from Pinocchio (CRBA, ``computeCoriolisMatrix``,
 ``computeGeneralizedGravity``) and the URDF friction.
@@ -18,12 +23,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .controller import AdaptiveDSMC
-from .exceptions import GainError
-from .gains import DSMCGains, _positive
-from .robot import Robot
+from ..exceptions import GainError
+from ..robot.model import Robot
+from .base import Controller
+from .gains import _positive
 
-__all__ = ["CTCGains", "ComputedTorquePD", "FixedDSMC", "SMCGains", "SlidingModeControl"]
+__all__ = ["CTCGains", "ComputedTorquePD", "SMCGains", "SlidingModeControl"]
 
 
 def _per_joint(name: str, value: float | Sequence[float]) -> float | tuple[float, ...]:
@@ -61,12 +66,12 @@ class CTCGains:
 
     @classmethod
     def two_link(cls) -> CTCGains:
-        """omega_n = 10 rad/s, critically damped (kp = 100, kd = 20)."""
+        """Untuned: omega_n = 10 rad/s, critically damped (kp = 100, kd = 20)."""
         return cls(kp=100.0, kd=20.0, name="two_link")
 
     @classmethod
     def panda(cls) -> CTCGains:
-        """omega_n = 20 rad/s, critically damped (kp = 400, kd = 40), fine at 1 kHz."""
+        """Untuned: omega_n = 20 rad/s, critically damped (kp = 400, kd = 40)."""
         return cls(kp=400.0, kd=40.0, name="panda")
 
 
@@ -95,34 +100,34 @@ class SMCGains:
 
     @classmethod
     def two_link(cls) -> SMCGains:
-        """l = 3, k = 20 N m, phi = 0.05 rad/s."""
+        """Untuned: l = 3, k = 20 N m, phi = 0.05 rad/s."""
         return cls(l=3.0, k=20.0, phi=0.05, name="two_link")
 
     @classmethod
     def panda(cls) -> SMCGains:
-        """l = 10; k = 20 N m on the shoulder and elbow, 3 N m on the wrists; phi = 0.1."""
+        """Untuned: l = 10; k = 20 N m on shoulder and elbow, 3 N m on the wrists; phi = 0.1."""
         return cls(l=10.0, k=(20.0, 20.0, 20.0, 20.0, 3.0, 3.0, 3.0), phi=0.1, name="panda")
 
 
-class _ModelBased:
-    """Shared plumbing: input checks and the Pinocchio terms."""
+class _ModelBased(Controller):
+    """Shared plumbing: input checks, the Pinocchio terms, effort clipping."""
 
     def __init__(self, robot: Robot, dt: float, clip_to_effort: bool) -> None:
-        dt = float(dt)
-        if not math.isfinite(dt) or dt <= 0.0:
-            raise GainError("dt", dt, "a control period > 0 s")
-        self.robot = robot
-        self.dt = dt
-        self.clip_to_effort = bool(clip_to_effort)
-        self._n = robot.nv
-        self._model = robot.model
-        self._data = robot.model.createData()
-        self.time = 0.0
-        self._steps = 0
+        super().__init__(robot, dt)
+        if not isinstance(clip_to_effort, (bool, np.bool_)):
+            raise GainError("clip_to_effort", clip_to_effort, "True or False")
+        if clip_to_effort and not np.all(np.isfinite(robot.effort_limit)):
+            raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
+        self._clip = bool(clip_to_effort)
 
-    def reset(self) -> None:
-        self.time = 0.0
-        self._steps = 0
+    @property
+    def clip_to_effort(self) -> bool:
+        """Whether the torque is clipped to the URDF effort limits (fixed at construction)."""
+        return self._clip
+
+    def __reduce__(self):
+        """Pickle as its constructor's arguments (the Pinocchio data is rebuilt)."""
+        return (_rebuild, (type(self), self.robot, self.gains, self.dt, self._clip))
 
     def _check(self, *vectors: np.ndarray) -> tuple[np.ndarray, ...]:
         names = ("q", "v", "q_ref", "v_ref", "a_ref")
@@ -133,15 +138,14 @@ class _ModelBased:
         H = pin.crba(self._model, self._data, qp)
         C = pin.computeCoriolisMatrix(self._model, self._data, qp, v)
         G = pin.computeGeneralizedGravity(self._model, self._data, qp)
-        F = self.robot.friction(v) if self.robot.has_friction else 0.0
+        F = self.robot.friction(v) if self._friction else 0.0
         return H, C, G, F
 
     def _finish(self, tau: np.ndarray) -> np.ndarray:
-        if self.clip_to_effort:
+        if self._clip:
             lim = self.robot.effort_limit
             np.clip(tau, -lim, lim, out=tau)
         self._steps += 1
-        self.time = self._steps * self.dt
         return tau
 
 
@@ -205,14 +209,5 @@ class SlidingModeControl(_ModelBased):
         return self._finish(H @ (a_ref - self._l * zd) + C @ v + G + F - self._k * s)
 
 
-class FixedDSMC(AdaptiveDSMC):
-    """The paper's DSMC with the adaptation off: K_hat = K0 and xi_hat = xi0 for good.
-
-    ``AdaptiveDSMC(..., adapt=False)`` under its own name; same arguments. The
-    fixed values are the gains' ``K0`` [N m] and ``xi0``, e.g.
-    ``DSMCGains.two_link_fixed()``.
-    """
-
-    def __init__(self, robot: Robot, gains: DSMCGains, dt: float, **options: object) -> None:
-        options.pop("adapt", None)
-        super().__init__(robot, gains, dt, adapt=False, **options)  # type: ignore[arg-type]
+def _rebuild(cls: type, robot: Robot, gains: object, dt: float, clip: bool):
+    return cls(robot, gains, dt, clip_to_effort=clip)

@@ -6,13 +6,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .controller import AdaptiveDSMC
-from .disturbances import SinusoidalVelocityDisturbance
-from .faults import LossOfEffectiveness, Step
-from .gains import DSMCGains
-from .references import MinimumJerkPath, check_reference_limits
-from .robot import Robot, load_robot
-from .simulate import Scenario
+from ..control.dsmc import AdaptiveDSMC
+from ..control.gains import DSMCGains
+from ..disturbances import SinusoidalVelocityDisturbance
+from ..faults.schedules import Step
+from ..faults.spec import make_fault
+from ..references import MinimumJerkPath, check_reference_limits
+from ..robot.loading import load_robot
+from ..robot.model import Robot
+from ..sim.scenario import Scenario
 
 __all__ = ["PANDA_HOME", "PANDA_WAYPOINTS", "panda_fault_scenario"]
 
@@ -68,7 +70,7 @@ def panda_fault_scenario(
         options.update(boundary_layer="auto", clip_to_effort=True)
     ctrl = AdaptiveDSMC(robot, gains, dt, **options)  # type: ignore[arg-type]
     faults = tuple(
-        LossOfEffectiveness(j, schedule=Step(fault_time), factor=factor) for j in fault_joints
+        make_fault("loss_of_effectiveness", j, factor, Step(fault_time)) for j in fault_joints
     )
     q0, v0, _ = ref.evaluate(0.0)
     return Scenario(

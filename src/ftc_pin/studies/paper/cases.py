@@ -5,9 +5,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .disturbances import SinusoidalVelocityDisturbance
-from .faults import LossOfEffectiveness, Step
-from .references import Sinusoid
+from ...control.dsmc import AdaptiveDSMC
+from ...control.gains import DSMCGains
+from ...disturbances import SinusoidalVelocityDisturbance
+from ...exceptions import FaultError
+from ...faults.actuator import ActuatorFault
+from ...faults.schedules import Step
+from ...faults.spec import make_fault
+from ...references import Sinusoid
+from ...robot.loading import load_robot
+from ...sim.scenario import Scenario
 
 __all__ = [
     "PAPER_CASES",
@@ -43,10 +50,10 @@ class PaperCase:
     factors: tuple[tuple[int, float], ...]
     description: str
 
-    def faults(self) -> tuple[LossOfEffectiveness, ...]:
-        """The faults of this case: steps at 10 s."""
+    def faults(self) -> tuple[ActuatorFault, ...]:
+        """The faults of this case: loss-of-effectiveness steps at 10 s."""
         return tuple(
-            LossOfEffectiveness(joint=j, schedule=Step(PAPER_FAULT_TIME), factor=e)
+            make_fault("loss_of_effectiveness", j, e, Step(PAPER_FAULT_TIME))
             for j, e in self.factors
         )
 
@@ -65,8 +72,6 @@ PAPER_CASES: dict[int, PaperCase] = {
 
 def paper_case(number: int) -> PaperCase:
     """Case ``number`` (1-4)."""
-    from .exceptions import FaultError
-
     try:
         return PAPER_CASES[int(number)]
     except (KeyError, ValueError, TypeError):
@@ -104,23 +109,19 @@ def claim_met(claim: float | None, measured: float) -> bool | None:
 
 def paper_scenario(
     case: int,
-    gains,
+    gains: DSMCGains,
     dt: float,
     *,
     duration: float = PAPER_DURATION,
     substeps: int = 1,
     **controller_options: object,
-):
-    """Case ``case`` of the paper on the bundled arm as a :class:`~ftc_pin.simulate.Scenario`.
+) -> Scenario:
+    """Case ``case`` of the paper on the bundled arm as a :class:`~ftc_pin.Scenario`.
 
     Gravity 9.8, q(0) = q'(0) = 0, the paper's reference and disturbance, the
     case's faults at 10 s, an :class:`~ftc_pin.AdaptiveDSMC` with ``gains`` at
     control period ``dt`` (extra keyword arguments go to the controller).
     """
-    from .controller import AdaptiveDSMC
-    from .robot import load_robot
-    from .simulate import Scenario
-
     c = paper_case(case)
     robot = load_robot("two_link", gravity=PAPER_GRAVITY)
     return Scenario(

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .exceptions import GainError
+from ..exceptions import GainError
 
 __all__ = ["DSMCGains"]
 

@@ -10,7 +10,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from .simulate import SimulationResult
+    from ..sim.result import SimulationResult
 
 __all__ = ["plot_estimates", "plot_result", "plot_torques", "plot_tracking"]
 
@@ -106,7 +106,7 @@ def plot_torques(
     The raw torque (which chatters under sgn switching) is drawn thin and
     translucent; a moving average over ``smoothing`` seconds on top.
     """
-    from .metrics import _moving_average
+    from .metrics import moving_average as _moving_average
 
     plt = _plt()
     runs = [results] if not isinstance(results, Sequence) else list(results)

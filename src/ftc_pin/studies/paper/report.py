@@ -8,12 +8,10 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from .paper import PAPER_CASES, TABLE1_CLAIMS
+from .cases import PAPER_CASES, TABLE1_CLAIMS
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .reproduce import Reproduction
+from .reproduce import Reproduction, gain_sets
 
 __all__ = ["write_reproduction_doc"]
 
@@ -49,7 +47,7 @@ def _dt_spread(rep: Reproduction) -> float:
 
 def _half_step_meets(rep: Reproduction) -> bool:
     """Whether the documented gains meet every claim at dt / 2 as well."""
-    from .paper import claim_met
+    from .cases import claim_met
 
     for case, half in rep.dt_check.items():
         if half.diverged:
@@ -63,8 +61,6 @@ def _half_step_meets(rep: Reproduction) -> bool:
 
 def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path:
     """Write the Markdown page; figures are linked relative to the page."""
-    from .reproduce import gain_sets
-
     s = rep.settings
     rel = Path(os.path.relpath(fig_dir, path.parent))
     printed, documented = gain_sets()["printed"], gain_sets()["documented"]
@@ -75,7 +71,7 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
     lines = [
         "# Reproduction of the paper's simulation study",
         "",
-        "<!-- generated: edit src/ftc_pin/report.py, not this file -->",
+        "<!-- generated: edit src/ftc_pin/studies/paper/report.py, not this file -->",
         "",
         f"Regenerate this page, its table and its figures with `{COMMAND}` "
         f"(wall time of the run that wrote it: {rep.wall_time:.0f} s).",
@@ -201,9 +197,11 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         + "Part of that spread is not the step at all. With pure "
         "sgn(J) switching a difference of one rounding error in J flips a sign, and runs "
         "that agree to 1e-9 rad for the first seconds then separate by millimetres "
-        "(`performance.md`, trajectory agreement). The same holds between the compiled "
-        "(numba) and numpy backends of `AdaptiveDSMC`; this page was written with the "
-        f"{rep.backend} backend.",
+        "(`performance.md`, trajectory agreement). The law has one implementation "
+        "(`ftc_pin.control.law`), compiled by numba when it is installed and run as plain "
+        "Python otherwise; the two give identical torques bit for bit (a test checks it), so "
+        "these numbers do not depend on whether numba is installed. Backend that ran for "
+        f"this page: {rep.backend}.",
         "",
         "## Figures",
         "",

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from .exceptions import UnsupportedJointError, UrdfError
+from ..exceptions import UnsupportedJointError, UrdfError
 
 __all__ = ["MAX_URDF_BYTES", "SUPPORTED_JOINT_TYPES", "UrdfSummary", "check_urdf"]
 

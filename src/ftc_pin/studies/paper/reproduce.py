@@ -9,28 +9,23 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
 import time
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
 
-from . import _kernels
-from .exceptions import DivergenceError
-from .gains import DSMCGains
-from .metrics import (
+from ...analysis.metrics import (
     DEFAULT_POSITION_BAND,
     DEFAULT_SPEED_BAND,
-    settling_time,
-    torque_reconvergence_time,
 )
-from .paper import (
+from ...control.gains import DSMCGains
+from ...exceptions import DivergenceError
+from ...sim.result import SimulationResult
+from ..runner import run_all
+from .cases import (
     PAPER_CASES,
     PAPER_DURATION,
     PAPER_FAULT_TIME,
@@ -38,7 +33,6 @@ from .paper import (
     claim_met,
     paper_scenario,
 )
-from .simulate import SimulationResult
 
 __all__ = ["CaseOutcome", "Reproduction", "ReproductionSettings", "reproduce", "run_paper_case"]
 
@@ -114,6 +108,7 @@ class CaseOutcome:
     chattering: tuple[float, ...] = ()
     K_hat_end: float = math.nan
     xi_hat_end: float = math.nan
+    backend: str = ""
 
 
 def evaluate(
@@ -123,12 +118,12 @@ def evaluate(
     start = 0.0 if case == 1 else PAPER_FAULT_TIME
     times = {}
     for j in range(result.robot.nv):
-        pos = settling_time(
-            result, j, start=start, position_band=s.position_band, speed_band=math.inf
+        pos = result.settling_time(
+            j, start=start, position_band=s.position_band, speed_band=math.inf
         )
-        spd = settling_time(result, j, start=start, position_band=math.inf, speed_band=s.speed_band)
-        tq = torque_reconvergence_time(
-            result, j, band_fraction=s.torque_band, smoothing=s.smoothing, start=start
+        spd = result.settling_time(j, start=start, position_band=math.inf, speed_band=s.speed_band)
+        tq = result.torque_reconvergence_time(
+            j, band_fraction=s.torque_band, smoothing=s.smoothing, start=start
         )
         times[j] = (pos, spd, tq)
     end = result.t[-1]
@@ -146,16 +141,28 @@ def evaluate(
         chattering=tuple(result.chattering_index(end - 5.0, end)),
         K_hat_end=float(st["K_hat"][-1]),
         xi_hat_end=float(st["xi_hat"][-1]),
+        backend=str(result.backend.get("controller", "")),
     )
 
 
 def _job(args: tuple[int, str, DSMCGains, ReproductionSettings]):
     case, label, gains, settings = args
+    scenario = paper_scenario(
+        case, gains, settings.dt, duration=settings.duration, substeps=settings.substeps
+    )
     try:
-        res = run_paper_case(case, gains, settings)
+        res = scenario.run(progress=False)
     except DivergenceError as exc:
-        return case, label, settings.dt, None, CaseOutcome(case, label, settings.dt, str(exc))
+        backend = scenario.controller.backend
+        out = CaseOutcome(case, label, settings.dt, str(exc), backend=backend)
+        return case, label, settings.dt, None, out
     return case, label, settings.dt, res, evaluate(res, case, label, settings)
+
+
+def _cpus() -> int:
+    import os
+
+    return os.cpu_count() or 1
 
 
 @dataclass
@@ -168,7 +175,7 @@ class Reproduction:
     dt_check: dict[int, CaseOutcome]
     files: list[Path]
     wall_time: float
-    backend: str = "numba" if _kernels.HAVE_NUMBA else "numpy"
+    backend: str = ""
 
     # ------------------------------------------------------------ tables
     def table1_rows(self) -> list[dict[str, object]]:
@@ -218,7 +225,7 @@ class Reproduction:
                 "dt_check": [asdict(o) for o in self.dt_check.values()],
                 "wall_time_s": self.wall_time,
                 "controller_backend": self.backend,
-                "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+                "machine": {"python": platform.python_version(), "cpus": _cpus()},
             }
         )
 
@@ -318,7 +325,6 @@ def reproduce(
     workers: int | None = None,
     check_dt: bool = False,
     figures: bool = True,
-    doc: str | Path | None = None,
     progress: bool | None = None,
 ) -> Reproduction:
     """Run the four cases for both gain sets, write Table 1 (Markdown, JSON) and figures.
@@ -329,7 +335,6 @@ def reproduce(
         workers: processes (default: all cores).
         check_dt: also run the documented gains at dt / 2 and report both.
         figures: write the figures.
-        doc: also write the Markdown page (``docs/reproduction.md``) here.
         progress: progress bar over the runs (None: only on a terminal).
     """
     t_start = time.perf_counter()
@@ -345,27 +350,18 @@ def reproduce(
     outcomes: dict[tuple[str, int], CaseOutcome] = {}
     results: dict[tuple[str, int], SimulationResult] = {}
     dt_check: dict[int, CaseOutcome] = {}
-    n_workers = workers or os.cpu_count() or 1
-    bar = tqdm(
-        total=len(jobs),
-        desc="paper cases",
-        unit="run",
-        disable=None if progress is None else not progress,
-    )
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(_job, j) for j in jobs]
-        for fut in as_completed(futures):
-            case, label, dt, res, outcome = fut.result()
-            if dt == settings.dt:
-                outcomes[(label, case)] = outcome
-                if res is not None:
-                    results[(label, case)] = res
-            else:
-                dt_check[case] = outcome
-            bar.update(1)
-    bar.close()
+    for _, (case, label, dt, res, outcome) in run_all(
+        _job, jobs, workers=workers, desc="paper cases", progress=progress
+    ):
+        if dt == settings.dt:
+            outcomes[(label, case)] = outcome
+            if res is not None:
+                results[(label, case)] = res
+        else:
+            dt_check[case] = outcome
     dt_check = dict(sorted(dt_check.items()))
-    rep = Reproduction(settings, outcomes, results, dt_check, [], 0.0)
+    backends = sorted({o.backend for o in (*outcomes.values(), *dt_check.values())})
+    rep = Reproduction(settings, outcomes, results, dt_check, [], 0.0, "+".join(backends))
     files = []
     if figures:
         files += write_figures(rep, out)
@@ -380,17 +376,13 @@ def reproduce(
     )
     (out / "table1.json").write_text(json.dumps(rep.to_json(), indent=1) + "\n")
     files += [out / "table1.md", out / "table1.json"]
-    if doc is not None:
-        from .report import write_reproduction_doc
-
-        files.append(write_reproduction_doc(rep, Path(doc), out))
     rep.files = files
     return rep
 
 
 def write_figures(rep: Reproduction, out: Path) -> list[Path]:
     """Figures 1-8 of the paper (tracking, torque per case), estimates and errors."""
-    from .plotting import _plt, plot_errors, plot_estimates, plot_torques, plot_tracking
+    from ...analysis.plots import _plt, plot_errors, plot_estimates, plot_torques, plot_tracking
 
     plt = _plt()
     files = []

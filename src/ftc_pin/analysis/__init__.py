@@ -1,0 +1,1 @@
+"""Judging a run: metrics on sampled signals, and the figures."""

@@ -1,0 +1,83 @@
+"""The controller interface: what the simulator calls once per control period.
+
+Every controller of ftc_pin derives from :class:`Controller`; so can yours.
+Subclass it, call ``super().__init__(robot, dt)`` and implement
+:meth:`Controller.update`. A controller gets the *measured* state and the
+reference, and returns the torque to hold over the next period. It keeps its
+own model of the arm (``self.robot``), which need not be the plant.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from ..exceptions import GainError
+from ..robot.model import Robot
+
+__all__ = ["Controller"]
+
+
+class Controller(ABC):
+    """Base class of the controllers: a model of the arm, a control period, a state.
+
+    Args:
+        robot: the controller's model of the arm.
+        dt: control period [s] (> 0).
+
+    Attributes:
+        robot: the model.
+        dt: control period [s].
+        backend: the path the controller's kernels run on (``"python"`` unless
+            a subclass compiles them).
+    """
+
+    backend: str = "python"
+
+    def __init__(self, robot: Robot, dt: float) -> None:
+        if not isinstance(robot, Robot):
+            raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            raise GainError("dt", dt, "a control period > 0 s") from None
+        if not math.isfinite(dt) or dt <= 0.0:
+            raise GainError("dt", dt, "a control period > 0 s")
+        self.robot = robot
+        self.dt = dt
+        self._n = robot.nv
+        self._shape = (robot.nv,)
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._friction = robot.has_friction
+        self._steps = 0
+
+    def reset(self) -> None:
+        """Back to the initial state (the simulator calls it before a run)."""
+        self._steps = 0
+
+    @property
+    def time(self) -> float:
+        """Controller time [s]: the number of updates since reset times dt."""
+        return self._steps * self.dt
+
+    @abstractmethod
+    def update(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray,
+    ) -> np.ndarray:
+        """The torque [N m] (size nv) to hold over the next period, from the measured state."""
+
+    def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        """Names and shapes of the internal states that :meth:`state_vector` writes (none)."""
+        return ()
+
+    def state_vector(self, out: np.ndarray) -> None:
+        """Write the internal states into ``out`` (size: the sum of :meth:`state_layout`)."""
+        return None

@@ -1,0 +1,120 @@
+"""Controllers and their gain presets by name: the one place a spec becomes a controller.
+
+Campaigns, the CLI and the tuner describe a controller as plain data, a
+``kind``, a gain preset name or a table of gain values, and options.
+:func:`build_controller` turns that into an object; every name it accepts is
+listed here, so an unknown one is an error that lists the valid ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+from ..exceptions import GainError
+from ..robot.model import Robot
+from .base import Controller
+from .baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
+from .dsmc import AdaptiveDSMC, DSMCOptions, FixedDSMC
+from .gains import DSMCGains
+
+__all__ = ["CONTROLLER_KINDS", "ControllerKind", "build_controller", "build_gains"]
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """A controller class, its gains class, its named presets and its option names."""
+
+    cls: type[Controller]
+    gains: type
+    presets: Mapping[str, Callable[[], object]]
+    options: tuple[str, ...]
+
+
+_DSMC_PRESETS = {
+    "paper": DSMCGains.paper,
+    "two_link_tuned": DSMCGains.two_link_tuned,
+    "panda_1khz": DSMCGains.panda_1khz,
+    "two_link_fixed": DSMCGains.two_link_fixed,
+    "panda_fixed": DSMCGains.panda_fixed,
+}
+_DSMC_OPTIONS = tuple(f.name for f in fields(DSMCOptions) if f.name != "adapt") + ("backend",)
+
+#: every controller kind a spec may name
+CONTROLLER_KINDS: Mapping[str, ControllerKind] = {
+    "adaptive_dsmc": ControllerKind(AdaptiveDSMC, DSMCGains, _DSMC_PRESETS, _DSMC_OPTIONS),
+    "fixed_dsmc": ControllerKind(FixedDSMC, DSMCGains, _DSMC_PRESETS, _DSMC_OPTIONS),
+    "computed_torque": ControllerKind(
+        ComputedTorquePD,
+        CTCGains,
+        {"two_link": CTCGains.two_link, "panda": CTCGains.panda},
+        ("clip_to_effort",),
+    ),
+    "sliding_mode": ControllerKind(
+        SlidingModeControl,
+        SMCGains,
+        {"two_link": SMCGains.two_link, "panda": SMCGains.panda},
+        ("clip_to_effort",),
+    ),
+}
+
+
+def _kind(kind: str) -> ControllerKind:
+    try:
+        return CONTROLLER_KINDS[kind]
+    except (KeyError, TypeError):
+        raise GainError("kind", kind, f"one of {', '.join(CONTROLLER_KINDS)}") from None
+
+
+def build_gains(kind: str, gains: str | Mapping[str, Any]) -> object:
+    """The gains of a controller kind: a preset by name, or a mapping of values (validated)."""
+    k = _kind(kind)
+    if isinstance(gains, str):
+        if gains not in k.presets:
+            raise GainError(
+                "gains", gains, f"a preset of {kind}: one of {', '.join(k.presets)}, or a table"
+            )
+        return k.presets[gains]()
+    if not isinstance(gains, Mapping):
+        raise GainError("gains", gains, "a preset name or a table of gain values")
+    valid = {f.name for f in fields(k.gains)} - {"name"}
+    unknown = sorted(set(gains) - valid)
+    if unknown:
+        raise GainError(
+            f"gains.{unknown[0]}", gains[unknown[0]], f"one of {', '.join(sorted(valid))}"
+        )
+    values = {key: (tuple(v) if isinstance(v, list) else v) for key, v in gains.items()}
+    try:
+        return k.gains(**values)
+    except TypeError as exc:  # a missing gain
+        raise GainError("gains", dict(gains), f"every gain of {k.gains.__name__} ({exc})") from None
+
+
+def check_options(kind: str, options: Mapping[str, Any]) -> None:
+    """Raise :class:`GainError` naming the first option that ``kind`` does not take."""
+    k = _kind(kind)
+    unknown = sorted(set(options) - set(k.options))
+    if unknown:
+        raise GainError(f"options.{unknown[0]}", options[unknown[0]], f"one of {', '.join(k.options)}")
+
+
+def build_controller(
+    kind: str,
+    robot: Robot,
+    dt: float,
+    gains: str | Mapping[str, Any],
+    options: Mapping[str, Any] | None = None,
+) -> Controller:
+    """A controller of ``kind`` for ``robot`` at period ``dt`` [s].
+
+    Args:
+        kind: a key of :data:`CONTROLLER_KINDS`.
+        robot: the controller's model.
+        dt: control period [s].
+        gains: a preset name (``"two_link_tuned"``) or a mapping of gain values.
+        options: keyword options of the controller (``law``, ``clip_to_effort``, ...).
+    """
+    options = dict(options or {})
+    check_options(kind, options)
+    return _kind(kind).cls(robot, build_gains(kind, gains), dt, **options)  # type: ignore[call-arg]

@@ -1,0 +1,8 @@
+"""The simulator: the closed loop, its integrators, the result, and a scenario that describes a run."""
+
+from .integrators import INTEGRATORS, Integrator
+from .loop import simulate
+from .result import SimulationResult
+from .scenario import Scenario
+
+__all__ = ["INTEGRATORS", "Integrator", "Scenario", "SimulationResult", "simulate"]

@@ -1,0 +1,188 @@
+"""The record of a simulation: sampled signals, the faults, and the metrics on them.
+
+:func:`ftc_pin.simulate` returns a :class:`SimulationResult`. Metrics are
+methods here (pure array definitions in :mod:`ftc_pin.analysis.metrics`);
+plots take a result (:mod:`ftc_pin.analysis.plots`). Every metric is computed
+on the true state of the plant.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..analysis import metrics
+from ..exceptions import FaultError
+from ..faults.actuator import ActuatorFault
+from ..references import Reference
+from ..robot.model import Robot
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Everything recorded by :func:`simulate`; arrays have one row per control sample.
+
+    Sample k is taken at ``t[k] = k dt``; ``tau_cmd[k]`` and ``tau_applied[k]``
+    are the torques held over [t[k], t[k] + dt) (the last row is computed but
+    not applied).
+
+    Attributes:
+        robot: the simulated arm.
+        t: sample times [s], shape (N+1,).
+        q, v: joint positions and velocities, shape (N+1, nv).
+        q_ref, v_ref, a_ref: the reference at each sample.
+        tau_cmd: torque commanded by the controller [N m].
+        tau_applied: torque applied after the faults [N m].
+        fault_active: whether a fault acts on each joint at each sample (bool).
+        faults: the faults, as given.
+        controller_states: the controller's own states over time (for
+            AdaptiveDSMC ``"chi"`` (N+1, nv), ``"K_hat"`` and ``"xi_hat"`` (N+1,)).
+        dt: control period [s]; substeps, integrator: the plant's settings.
+        reference: the reference trajectory (its ``period`` feeds the torque metric).
+        controller: a description of the controller (its ``repr``).
+        backend: the path the controller's kernels ran on (``"numba"`` or
+            ``"python"``), and the integrator's, e.g. ``{"controller": "numba",
+            "integrator": "numba"}``.
+    """
+
+    robot: Robot
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    fault_active: np.ndarray
+    faults: tuple[ActuatorFault, ...]
+    controller_states: dict[str, np.ndarray]
+    dt: float
+    substeps: int
+    integrator: str
+    reference: Reference
+    controller: str = ""
+    backend: Mapping[str, str] = field(default_factory=dict)
+
+    # ------------------------------------------------------------ conveniences
+    @property
+    def z(self) -> np.ndarray:
+        """Position tracking error q - q_ref [rad]."""
+        return self.q - self.q_ref
+
+    @property
+    def z_dot(self) -> np.ndarray:
+        """Velocity tracking error v - v_ref [rad/s]."""
+        return self.v - self.v_ref
+
+    @property
+    def fault_onset(self) -> float | None:
+        """Earliest fault onset [s], or None without faults."""
+        return min((f.onset for f in self.faults), default=None)
+
+    def faulted_joints(self) -> tuple[int, ...]:
+        """Indices of the joints that are faulted at some time."""
+        return tuple(int(i) for i in np.flatnonzero(self.fault_active.any(axis=0)))
+
+    def joint(self, joint: int | str) -> int:
+        """Index of a joint given by name or index."""
+        return self.robot.joint_index(joint)
+
+    # ---------------------------------------------------------------- metrics
+    def window(self, t0: float = 0.0, t1: float = math.inf) -> slice:
+        """The samples inside [t0, t1] [s] (see :func:`ftc_pin.analysis.metrics.window`)."""
+        return metrics.window(self.t, t0, t1)
+
+    def settling_time(
+        self,
+        joint: int | str,
+        *,
+        start: float = 0.0,
+        position_band: float = metrics.DEFAULT_POSITION_BAND,
+        speed_band: float = metrics.DEFAULT_SPEED_BAND,
+        min_hold: float = 0.0,
+    ) -> float:
+        """Time after ``start`` [s] until the joint's errors enter the bands for good (inf if never).
+
+        ``min_hold`` [s]: the final stretch inside the bands must last at least
+        this long before the end of the run to count.
+        """
+        i = self.joint(joint)
+        w = self.window(start)
+        ok = metrics.in_bands(self.z[w, i], self.z_dot[w, i], position_band, speed_band)
+        return metrics.settling_time(self.t[w], ok, min_hold=min_hold)
+
+    def fault_tolerance_time(
+        self,
+        joint: int | str,
+        *,
+        position_band: float = metrics.DEFAULT_POSITION_BAND,
+        speed_band: float = metrics.DEFAULT_SPEED_BAND,
+        min_hold: float = 0.0,
+    ) -> float:
+        """Settling time of a joint from the fault onset [s]; raises without a fault."""
+        onset = self.fault_onset
+        if onset is None:
+            raise FaultError("the run has no fault: a fault-tolerance time is undefined")
+        return self.settling_time(
+            joint,
+            start=onset,
+            position_band=position_band,
+            speed_band=speed_band,
+            min_hold=min_hold,
+        )
+
+    def torque_reconvergence_time(
+        self,
+        joint: int | str,
+        *,
+        period: float | None = None,
+        band_fraction: float = 0.1,
+        smoothing: float = 0.1,
+        start: float | None = None,
+    ) -> float:
+        """Torque-reconvergence time of a joint [s] (:mod:`ftc_pin.analysis.metrics`).
+
+        Args:
+            start: measure from this time [s] instead of the fault onset (a run
+                without fault needs it: e.g. 0 for the convergence from the start).
+            period: the reference period P [s]; the run's reference period when omitted.
+            band_fraction: band as a fraction of the steady profile's peak |tau|.
+            smoothing: moving-average width [s] applied before comparing.
+        """
+        onset = self.fault_onset if start is None else float(start)
+        if onset is None:
+            raise FaultError("the run has no fault: a torque-reconvergence time is undefined")
+        period = self.reference.period if period is None else period
+        if not period:
+            raise FaultError("torque_reconvergence_time needs the period of a periodic reference")
+        return metrics.torque_reconvergence_time(
+            self.t,
+            self.tau_cmd[:, self.joint(joint)],
+            period=period,
+            start=onset,
+            band_fraction=band_fraction,
+            smoothing=smoothing,
+        )
+
+    def rms_error(self, t0: float = 0.0, t1: float = math.inf) -> np.ndarray:
+        """RMS position error per joint over [t0, t1] [rad]."""
+        return metrics.rms(self.z[self.window(t0, t1)])
+
+    def max_error(self, t0: float = 0.0, t1: float = math.inf) -> np.ndarray:
+        """Largest |q - q_ref| per joint over [t0, t1] [rad]."""
+        return metrics.max_abs(self.z[self.window(t0, t1)])
+
+    def chattering_index(self, t0: float = 0.0, t1: float = math.inf) -> np.ndarray:
+        """Total variation of tau_cmd per second, per joint, over [t0, t1] [N m / s]."""
+        w = self.window(t0, t1)
+        return metrics.chattering(self.t[w], self.tau_cmd[w])
+
+    def control_energy(self, t0: float = 0.0, t1: float = math.inf) -> np.ndarray:
+        """Integral of tau_cmd^2 dt per joint over [t0, t1] [N^2 m^2 s]."""
+        return metrics.energy(self.tau_cmd[self.window(t0, t1)], self.dt)

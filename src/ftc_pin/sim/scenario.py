@@ -1,0 +1,63 @@
+"""A scenario: one closed-loop experiment, described completely, run by :meth:`Scenario.run`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.base import Controller
+from ..disturbances import Disturbance
+from ..faults.actuator import ActuatorFault
+from ..references import Reference
+from ..robot.model import Robot
+from .integrators import Integrator
+from .loop import simulate
+from .result import SimulationResult
+
+__all__ = ["Scenario"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete closed-loop experiment: every argument of :func:`~ftc_pin.simulate`.
+
+    This is the one description of a run in ftc_pin: the paper's cases
+    (:func:`ftc_pin.studies.paper.cases.paper_scenario`), the Panda example
+    (:func:`ftc_pin.studies.panda.panda_fault_scenario`), the campaigns (each
+    row's spec builds one) and the CLI all make a ``Scenario`` and call
+    :meth:`run`. It pickles (robots and controllers rebuild themselves), so it
+    can be sent to a worker process.
+    """
+
+    robot: Robot
+    controller: Controller
+    reference: Reference
+    duration: float
+    dt: float
+    faults: tuple[ActuatorFault, ...] = ()
+    disturbance: Disturbance | None = None
+    q0: np.ndarray | None = None
+    v0: np.ndarray | None = None
+    integrator: Integrator = "rk4"
+    substeps: int = 1
+    max_velocity: float | None = None
+    name: str = ""
+
+    def run(self, *, progress: bool | None = None) -> SimulationResult:
+        """Simulate the scenario (the controller is reset first)."""
+        return simulate(
+            self.robot,
+            self.controller,
+            self.reference,
+            duration=self.duration,
+            dt=self.dt,
+            faults=self.faults,
+            disturbance=self.disturbance,
+            q0=self.q0,
+            v0=self.v0,
+            integrator=self.integrator,
+            substeps=self.substeps,
+            progress=progress,
+            max_velocity=self.max_velocity,
+        )

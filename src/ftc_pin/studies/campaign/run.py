@@ -1,0 +1,187 @@
+"""Running a campaign: one row per scenario, on the shared runner, resumable.
+
+:func:`run_scenario` turns a :class:`~ftc_pin.studies.campaign.spec.ScenarioSpec`
+into its :class:`~ftc_pin.Scenario`, runs it and returns its row; a run that
+diverges or fails becomes a row marked as such. :func:`run_campaign` validates
+the whole plan first, runs the scenarios that have no valid row yet (and, by
+default, retries the failed ones) on :func:`ftc_pin.studies.runner.run_all`,
+and writes each row as soon as it arrives, so an interrupted campaign resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ...exceptions import CampaignError, DivergenceError
+from ..runner import run_all
+from .spec import Campaign, ScenarioSpec
+from .storage import load_rows, rows_dir, write_row, write_series, write_table
+
+__all__ = ["CampaignResult", "run_campaign", "run_scenario"]
+
+
+def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str, Any]:
+    """Run one scenario and return its row; failures become rows, never exceptions."""
+    row = spec.params()
+    t0 = time.perf_counter()
+    metrics: dict[str, Any] = {
+        "status": "ok",
+        "error": "",
+        "recovered": False,
+        "fault_tolerance_time": math.nan,
+        "rms_before": math.nan,
+        "max_before": math.nan,
+        "rms_after": math.nan,
+        "max_after": math.nan,
+        "peak_torque": math.nan,
+        "saturation_time": math.nan,
+        "chattering": math.nan,
+        "energy": math.nan,
+    }
+    try:
+        scenario = spec.scenario()
+        res = scenario.run(progress=False)
+        robot = scenario.robot
+        onset = spec.onset if spec.onset is not None else 0.0
+        end = float(res.t[-1])
+        worst = max(
+            res.settling_time(
+                j,
+                start=onset,
+                position_band=spec.position_band,
+                speed_band=spec.speed_band,
+                min_hold=spec.min_hold,
+            )
+            for j in range(robot.nv)
+        )
+        before = (max(0.0, onset - 5.0), onset) if onset > 0 else (0.0, 0.0)
+        lim = robot.effort_limit
+        saturated = np.any(np.abs(res.tau_cmd) >= lim * (1 - 1e-9), axis=1)
+        metrics.update(
+            recovered=bool(math.isfinite(worst)),
+            fault_tolerance_time=float(worst),
+            rms_before=float(res.rms_error(*before).max()),
+            max_before=float(res.max_error(*before).max()),
+            rms_after=float(res.rms_error(onset, end).max()),
+            max_after=float(res.max_error(onset, end).max()),
+            peak_torque=float(np.abs(res.tau_cmd).max()),
+            saturation_time=float(saturated.sum() * spec.dt),
+            chattering=float(res.chattering_index(onset, end).max()),
+            energy=float(res.control_energy().sum()),
+        )
+        if spec.keep_series and series_dir is not None:
+            write_series(
+                Path(series_dir) / f"{spec.id}.npz",
+                t=res.t,
+                q=res.q,
+                v=res.v,
+                q_ref=res.q_ref,
+                tau_cmd=res.tau_cmd,
+                tau_applied=res.tau_applied,
+            )
+    except DivergenceError as exc:
+        metrics.update(status="diverged", error=str(exc))
+    except Exception as exc:  # a failed scenario is a row, not a crash
+        metrics.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+    row.update(metrics)
+    row["wall_time"] = time.perf_counter() - t0
+    return row
+
+
+def _run_one(args: tuple[ScenarioSpec, str | None]) -> dict[str, Any]:
+    return run_scenario(*args)
+
+
+@dataclass
+class CampaignResult:
+    """What :func:`run_campaign` did: the table and where it is."""
+
+    table: Any  # pandas.DataFrame
+    out_dir: Path
+    computed: list[str]
+    reused: list[str]
+    wall_time: float
+
+    @property
+    def failed(self) -> int:
+        """Rows that failed for a reason other than divergence."""
+        return int((self.table["status"] == "failed").sum()) if len(self.table) else 0
+
+    def summary(self):
+        """Per robot and controller: recovery rate and medians (see ``report.summarize``)."""
+        from .report import summarize
+
+        return summarize(self.table)
+
+
+def run_campaign(
+    campaign: Campaign,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_timeout: float = 10.0,
+    keep_series: bool = False,
+    retry_failed: bool = True,
+    progress: bool | None = None,
+) -> CampaignResult:
+    """Run every scenario without a valid row in ``out_dir`` and write the table.
+
+    Args:
+        campaign: the description; validated as a whole before the first run.
+        out_dir: ``rows/`` (one JSON file per scenario, written atomically),
+            ``results.csv``, ``results.parquet`` and, on request, ``series/``.
+        workers: local processes (default: all cores); ignored with ``scheduler``.
+        scheduler: a Dask scheduler address (``tcp://host:8786``).
+        scheduler_timeout: seconds to wait for the scheduler [s].
+        keep_series: also keep each run's time series (``series/<id>.npz``).
+        retry_failed: recompute rows whose status is ``failed`` (not ``diverged``).
+        progress: ``None``: a bar on a terminal, log lines otherwise.
+
+    Raises:
+        CampaignError: the plan is invalid (nothing is run) or has duplicate scenarios.
+        Interrupted: SIGINT or SIGTERM; every row finished before it is kept.
+    """
+    t0 = time.perf_counter()
+    campaign.check()
+    out = Path(out_dir)
+    specs = campaign.scenarios(keep_series=keep_series)
+    ids = [s.id for s in specs]
+    if len(set(ids)) != len(ids):
+        dup = next(i for i in ids if ids.count(i) > 1)
+        raise CampaignError(
+            f"campaign {campaign.name!r} describes scenario {dup} twice (the same robot, "
+            "controller, fault and onset); remove the duplicate from the grid or the draws"
+        )
+    rows_dir(out).mkdir(parents=True, exist_ok=True)
+    (out / "campaign.json").write_text(json.dumps(asdict(campaign), indent=1, default=str))
+    done = {r["scenario"]: r for r in load_rows(out)}
+    if retry_failed:
+        done = {k: r for k, r in done.items() if r["status"] != "failed"}
+    todo = [s for s in specs if s.id not in done]
+    reused = [s.id for s in specs if s.id in done]
+    series = str(out / "series") if keep_series else None
+    computed: list[str] = []
+    try:
+        for _, row in run_all(
+            _run_one,
+            [(s, series) for s in todo],
+            workers=workers,
+            scheduler=scheduler,
+            scheduler_timeout=scheduler_timeout,
+            desc=f"campaign {campaign.name}",
+            progress=progress,
+        ):
+            write_row(out, row)
+            computed.append(str(row["scenario"]))
+    finally:
+        wanted = set(ids)
+        df = write_table(out, [r for r in load_rows(out) if r["scenario"] in wanted])
+    return CampaignResult(df, out, computed, reused, time.perf_counter() - t0)
