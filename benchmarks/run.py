@@ -270,9 +270,9 @@ def bench_paper_case(duration: float) -> dict:
 
 # ------------------------------------------------------------------ 4. campaign
 def bench_campaign() -> dict:
-    from ftc_pin.campaign import Campaign, run_campaign
+    from ftc_pin.studies.campaign import campaign_from_dict, run_campaign
 
-    c = Campaign.from_dict(
+    c = campaign_from_dict(
         {
             "campaign": {"name": "bench", "duration": 2.0, "dt": 1e-3},
             "robots": [
@@ -314,7 +314,7 @@ def bench_campaign() -> dict:
 
 # ------------------------------------------------------------------ 5. reproduce
 def bench_reproduce() -> dict:
-    from ftc_pin.reproduce import reproduce
+    from ftc_pin.studies.paper.reproduce import reproduce
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ftc_pin import DivergenceError, DSMCGains
-from ftc_pin.plotting import _plt, plot_errors, plot_torques, plot_tracking
-from ftc_pin.scenarios import panda_fault_scenario
+from ftc_pin.analysis.plots import _plt, plot_errors, plot_torques, plot_tracking
+from ftc_pin.studies.panda import panda_fault_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

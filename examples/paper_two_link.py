@@ -13,8 +13,8 @@ import argparse
 from pathlib import Path
 
 from ftc_pin import DSMCGains
-from ftc_pin.paper import PAPER_CASES, PAPER_FAULT_TIME, paper_scenario
-from ftc_pin.plotting import _plt, plot_torques, plot_tracking
+from ftc_pin.analysis.plots import _plt, plot_torques, plot_tracking
+from ftc_pin.studies.paper.cases import PAPER_CASES, PAPER_FAULT_TIME, paper_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,10 +21,15 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from ftc_pin.control.gains import DSMCGains
 from ftc_pin.exceptions import DivergenceError
-from ftc_pin.gains import DSMCGains
-from ftc_pin.paper import PAPER_CASES, TABLE1_CLAIMS, claim_met
-from ftc_pin.reproduce import QUANTITIES, ReproductionSettings, evaluate, run_paper_case
+from ftc_pin.studies.paper.cases import PAPER_CASES, TABLE1_CLAIMS, claim_met
+from ftc_pin.studies.paper.reproduce import (
+    QUANTITIES,
+    ReproductionSettings,
+    evaluate,
+    run_paper_case,
+)
 
 BASE = DSMCGains.two_link_tuned()
 BEGIN, END = "<!-- robustness:begin -->", "<!-- robustness:end -->"

@@ -1,6 +1,6 @@
 """The paper's law and the per-joint generalisation on the 7-DOF Panda, side by side.
 
-Scenario: ftc_pin.scenarios.panda_fault_scenario (minimum-jerk path through
+Scenario: ftc_pin.studies.panda.panda_fault_scenario (minimum-jerk path through
 four waypoints, 50 % loss of effectiveness on panda_joint2 at 3 s, disturbance
 0.2 sin(q')), at several control rates. Writes the table into docs/panda.md
 between the markers and the figures into docs/panda/.
@@ -22,7 +22,7 @@ import numpy as np
 
 from ftc_pin import DSMCGains
 from ftc_pin.exceptions import DivergenceError
-from ftc_pin.scenarios import panda_fault_scenario
+from ftc_pin.studies.panda import panda_fault_scenario
 
 BEGIN, END = "<!-- panda:begin -->", "<!-- panda:end -->"
 FAULT_TIME = 3.0
@@ -71,7 +71,7 @@ def _row(args, res, err, wall):
 
 
 def _figures(res, out: Path) -> list[Path]:
-    from ftc_pin.plotting import _plt, plot_errors, plot_torques
+    from ftc_pin.analysis.plots import _plt, plot_errors, plot_torques
 
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)

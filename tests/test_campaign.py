@@ -11,7 +11,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ftc_pin.campaign import Campaign, CampaignError, report, run_campaign, run_scenario
+from ftc_pin import CampaignError
+from ftc_pin.studies.campaign import (
+    campaign_from_dict,
+    load_campaign,
+    report,
+    run_campaign,
+    run_scenario,
+)
 
 PLAN = textwrap.dedent(
     """
@@ -75,17 +82,17 @@ def plan(tmp_path):
 
 
 def test_expansion_is_stable_and_seeded(plan):
-    c = Campaign.from_toml(plan)
+    c = load_campaign(plan)
     specs = c.scenarios()
     assert len(specs) == 2 * (2 * 2 + 1)
-    assert [s.id for s in specs] == [s.id for s in Campaign.from_toml(plan).scenarios()]
+    assert [s.id for s in specs] == [s.id for s in load_campaign(plan).scenarios()]
     assert len({s.id for s in specs}) == len(specs)
 
 
 def test_local_pool_and_dask_local_cluster_give_identical_tables(plan, tmp_path):
     from dask.distributed import LocalCluster
 
-    c = Campaign.from_toml(plan)
+    c = load_campaign(plan)
     local = run_campaign(c, tmp_path / "local", workers=2, progress=False)
     assert len(local.computed) == 10 and not local.reused
     with LocalCluster(
@@ -112,7 +119,7 @@ def test_local_pool_and_dask_local_cluster_give_identical_tables(plan, tmp_path)
 
 
 def test_diverging_scenario_is_a_failed_row_and_others_complete(tmp_path):
-    c = Campaign.from_dict(
+    c = campaign_from_dict(
         {
             "campaign": {"name": "div", "duration": 1.0, "dt": 1e-3},
             "robots": [{"source": "two_link", "gravity": 9.8, "reference": {"kind": "paper"}}],
@@ -120,8 +127,6 @@ def test_diverging_scenario_is_a_failed_row_and_others_complete(tmp_path):
                 # huge fixed switching gain at 1 kHz: spins up into divergence
                 {"name": "wild", "kind": "sliding_mode", "gains": {"l": 3.0, "k": 1e6}},
                 {"name": "CTC-PD", "kind": "computed_torque", "gains": "two_link"},
-                # a gains table that does not validate: a failed row, not a crash
-                {"name": "bad", "kind": "computed_torque", "gains": {"kp": -1.0, "kd": 1.0}},
             ],
             "faults": {"joints": ["joint2"], "factors": [0.5], "onsets": [0.5]},
         }
@@ -130,16 +135,94 @@ def test_diverging_scenario_is_a_failed_row_and_others_complete(tmp_path):
     t = res.table.set_index("controller")
     assert t.loc["wild", "status"] == "diverged"
     assert "diverged at t =" in t.loc["wild", "error"]
-    assert t.loc["bad", "status"] == "failed" and "kp = -1.0" in t.loc["bad", "error"]
     assert t.loc["CTC-PD", "status"] == "ok" and np.isfinite(t.loc["CTC-PD", "rms_after"])
+    assert res.failed == 0
+
+
+@pytest.mark.parametrize(
+    "controller, match",
+    [
+        ({"kind": "computed_torque", "gains": {"kp": -1.0, "kd": 1.0}}, r"'bad'.*kp = -1.0"),
+        ({"kind": "computed_torque", "gains": "two_lnk"}, r"'bad'.*one of two_link, panda"),
+        ({"kind": "computed_torque", "gains": {"kp": 1.0, "kq": 1.0}}, r"gains.kq"),
+        ({"kind": "adaptive_dsmc", "gains": "paper", "options": {"lw": 1}}, r"options.lw"),
+    ],
+)
+def test_configuration_errors_are_found_before_any_run(tmp_path, controller, match):
+    with pytest.raises(CampaignError, match=match):
+        campaign_from_dict(
+            {
+                "campaign": {"name": "bad", "duration": 1.0, "dt": 1e-3},
+                "robots": [{"source": "two_link", "reference": {"kind": "paper"}}],
+                "controllers": [{"name": "bad", **controller}],
+                "faults": {"joints": ["joint2"], "factors": [0.5], "onsets": [0.5]},
+            }
+        )
+
+
+@pytest.mark.parametrize(
+    "robot, faults, match",
+    [
+        ({"source": "no_such_arm"}, {"joints": ["joint2"]}, r"robot 'no_such_arm'"),
+        ({"source": "two_link"}, {"joints": ["joint9"]}, r"no joint 'joint9'.*joint1, joint2"),
+    ],
+)
+def test_plan_is_checked_as_a_whole_before_any_run(tmp_path, robot, faults, match):
+    c = campaign_from_dict(
+        {
+            "campaign": {"name": "bad", "duration": 1.0, "dt": 1e-3},
+            "robots": [{**robot, "reference": {"kind": "paper"}}],
+            "controllers": [{"name": "pd", "kind": "computed_torque", "gains": "two_link"}],
+            "faults": {**faults, "factors": [0.5], "onsets": [0.5]},
+        }
+    )
+    with pytest.raises(CampaignError, match=match):
+        run_campaign(c, tmp_path / "bad", workers=1, progress=False)
+    assert not (tmp_path / "bad" / "rows").exists()
+
+
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("duration", "abc", r"campaign.duration = 'abc'; expected a number"),
+        ("dt", -1.0, r"campaign.dt = -1.0; expected a number > 0"),
+    ],
+)
+def test_bad_numbers_name_the_key(key, value, match):
+    head = {"name": "x", "duration": 1.0, "dt": 1e-3, key: value}
+    with pytest.raises(CampaignError, match=match):
+        campaign_from_dict(
+            {
+                "campaign": head,
+                "robots": [{"source": "two_link"}],
+                "controllers": [{"name": "pd", "kind": "computed_torque", "gains": "two_link"}],
+                "faults": {"joints": ["joint2"], "factors": [0.5], "onsets": [0.5]},
+            }
+        )
+
+
+def test_bad_row_files_are_quarantined_and_recomputed(plan, tmp_path):
+    out = tmp_path / "q"
+    res = run_campaign(load_campaign(plan), out, workers=1, progress=False)
+    files = sorted((out / "rows").glob("*.json"))
+    files[0].write_text("")  # truncated
+    files[1].write_text("{}")  # valid JSON, not a row
+    with pytest.warns(UserWarning, match="bad campaign row"):
+        again = run_campaign(load_campaign(plan), out, workers=1, progress=False)
+    assert sorted(again.computed) == sorted(p.stem for p in files[:2])
+    assert len(again.table) == len(res.table) == 10
+    assert not again.table[["status", "recovered"]].isna().any().any()
+    assert sorted(p.name for p in (out / "rows" / "bad").iterdir()) == sorted(
+        p.name for p in files[:2]
+    )
 
 
 def test_killed_campaign_resumes_without_recomputing(plan, tmp_path):
     out = tmp_path / "resume"
     code = (
-        "import sys; from ftc_pin.campaign import Campaign, run_campaign\n"
+        "from ftc_pin.studies.campaign import load_campaign, run_campaign\n"
         "if __name__ == '__main__':\n"
-        f"    run_campaign(Campaign.from_toml({str(plan)!r}), {str(out)!r}, workers=1,"
+        f"    run_campaign(load_campaign({str(plan)!r}), {str(out)!r}, workers=1,"
         " progress=False)\n"
     )
     proc = subprocess.Popen([sys.executable, "-c", code])
@@ -151,14 +234,14 @@ def test_killed_campaign_resumes_without_recomputing(plan, tmp_path):
     proc.wait()
     before = {p.stem for p in rows.glob("*.json")}
     assert 3 <= len(before) < 10, "the kill should land mid-campaign"
-    res = run_campaign(Campaign.from_toml(plan), out, workers=2, progress=False)
+    res = run_campaign(load_campaign(plan), out, workers=2, progress=False)
     assert set(res.reused) == before
     assert set(res.computed).isdisjoint(before)
     assert len(res.computed) + len(res.reused) == 10 and len(res.table) == 10
 
 
 def test_run_scenario_keeps_series_on_request(plan, tmp_path):
-    spec = Campaign.from_toml(plan).scenarios(keep_series=True)[1]
+    spec = load_campaign(plan).scenarios(keep_series=True)[1]
     row = run_scenario(spec, str(tmp_path))
     assert row["status"] == "ok"
     data = np.load(tmp_path / f"{spec.id}.npz")
@@ -181,7 +264,7 @@ def test_run_scenario_keeps_series_on_request(plan, tmp_path):
 def test_malformed_toml_names_key_and_file(plan, edit, match):
     plan.write_text(PLAN.replace(*edit, 1))
     with pytest.raises(CampaignError, match=match):
-        Campaign.from_toml(plan)
+        load_campaign(plan)
 
 
 def test_campaign_cli(plan, tmp_path, capsys):
@@ -205,7 +288,7 @@ def test_several_fault_kinds_expand_into_the_grid(plan, tmp_path):
     text = text.replace("random = { count = 1, factor = [0.2, 0.9], onset = [0.4, 0.8] }", "")
     p = tmp_path / "kinds.toml"
     p.write_text(text)
-    c = Campaign.from_toml(p)
+    c = load_campaign(p)
     specs = c.scenarios()
     assert len(specs) == 2 * 2 * 2 * 2  # controllers x kinds x joints x factors
     assert {s.fault_kind for s in specs} == {"loss_of_effectiveness", "bias"}
@@ -213,4 +296,4 @@ def test_several_fault_kinds_expand_into_the_grid(plan, tmp_path):
     assert row["status"] == "ok" and row["fault_kind"] == "bias"
     p.write_text(text.replace('"bias"', '"melted"'))
     with pytest.raises(CampaignError, match="faults.kind = 'melted'"):
-        Campaign.from_toml(p)
+        load_campaign(p)

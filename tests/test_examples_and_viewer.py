@@ -14,7 +14,7 @@ import umsgpack
 
 from ftc_pin import FaultError, MinimumJerk, load_robot
 from ftc_pin.references import MinimumJerkPath, check_reference_limits
-from ftc_pin.scenarios import PANDA_WAYPOINTS
+from ftc_pin.studies.panda import PANDA_WAYPOINTS
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 URDF = Path(__file__).resolve().parents[1] / "urdf" / "two_link.urdf"

@@ -15,9 +15,9 @@ from ftc_pin import (
     Step,
     simulate,
 )
-from ftc_pin.metrics import DEFAULT_POSITION_BAND, DEFAULT_SPEED_BAND, settling_time
-from ftc_pin.paper import TABLE1_CLAIMS
-from ftc_pin.reproduce import ReproductionSettings, evaluate, run_paper_case
+from ftc_pin.analysis.metrics import DEFAULT_POSITION_BAND, DEFAULT_SPEED_BAND
+from ftc_pin.studies.paper.cases import TABLE1_CLAIMS
+from ftc_pin.studies.paper.reproduce import ReproductionSettings, evaluate, run_paper_case
 
 SETTINGS = ReproductionSettings()  # dt = 1e-4 s, the reproduction's step
 
@@ -48,7 +48,7 @@ def test_printed_gains_do_not_track():
     """The printed gains (l = 0.001) leave a large position error within 10 s (NOTES.md)."""
     res = run_paper_case(1, DSMCGains.paper(), ReproductionSettings(dt=1e-3), duration=10.0)
     assert res.max_error(5.0, 10.0).max() > 1.0
-    assert np.isinf(settling_time(res, 0, start=0.0, speed_band=np.inf))
+    assert np.isinf(res.settling_time(0, start=0.0, speed_band=np.inf))
 
 
 PANDA_HOME = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ftc_pin import AdaptiveDSMC, DSMCGains, GainError
-from ftc_pin.scenarios import panda_fault_scenario
+from ftc_pin.studies.panda import panda_fault_scenario
 
 from .test_robot_dynamics import paper_terms
 
@@ -125,7 +125,7 @@ def test_compiled_kernel_matches_numpy(two_link, panda, rng, law, layer, robot_n
             robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="numba"
         )
         b = AdaptiveDSMC(
-            robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="numpy"
+            robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="python"
         )
         for _ in range(200):
             x = [rng.uniform(-1.5, 1.5, robot.nv) for _ in range(4)]

@@ -7,8 +7,8 @@ import json
 import numpy as np
 
 from ftc_pin import AdaptiveDSMC, DSMCGains, LossOfEffectiveness, Sinusoid, Step, simulate
+from ftc_pin.analysis.plots import plot_errors, plot_estimates, plot_torques, plot_tracking
 from ftc_pin.cli import main
-from ftc_pin.plotting import plot_errors, plot_estimates, plot_torques, plot_tracking
 
 
 def test_reproduce_command_writes_table_json_and_doc(tmp_path, capsys):

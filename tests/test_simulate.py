@@ -16,7 +16,6 @@ from ftc_pin import (
     Sinusoid,
     simulate,
 )
-from ftc_pin.metrics import settling_time
 
 
 class ZeroTorque:
@@ -137,9 +136,9 @@ def test_metrics_on_a_known_signal(two_link):
         v0=np.zeros(2),
     )
     # arm falls from horizontal: the error grows, so it never settles into a tight band
-    assert math.isinf(settling_time(res, 0, position_band=1e-3))
+    assert math.isinf(res.settling_time(0, position_band=1e-3))
     # and it is inside a huge band from the start
-    assert settling_time(res, 0, position_band=100.0, speed_band=100.0) == 0.0
+    assert res.settling_time(0, position_band=100.0, speed_band=100.0) == 0.0
     np.testing.assert_array_equal(res.chattering_index(), 0.0)
     np.testing.assert_array_equal(res.control_energy(), 0.0)
     np.testing.assert_allclose(res.rms_error(0.0, 0.0), 0.0)
@@ -148,19 +147,19 @@ def test_metrics_on_a_known_signal(two_link):
 
 def test_settling_needs_min_hold(two_link):
     """Settling counts only if the final in-band stretch lasts min_hold before the end."""
-    from ftc_pin.baselines import ComputedTorquePD, CTCGains
+    from ftc_pin.control.baselines import ComputedTorquePD, CTCGains
 
     dt = 1e-3
     ctrl = ComputedTorquePD(two_link, CTCGains.two_link(), dt)
     res = simulate(
         two_link, ctrl, Sinusoid(0.0, 0.0, n=2), duration=1.0, dt=dt, q0=np.array([0.1, 0.0])
     )
-    t_s = settling_time(res, 0, position_band=0.02, speed_band=math.inf)
+    t_s = res.settling_time(0, position_band=0.02, speed_band=math.inf)
     assert 0.1 < t_s < 0.5  # critically damped at 10 rad/s from 0.1 rad
     assert (
-        settling_time(res, 0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s - 0.01)
+        res.settling_time(0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s - 0.01)
         == t_s
     )
     assert math.isinf(
-        settling_time(res, 0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s + 0.01)
+        res.settling_time(0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s + 0.01)
     )

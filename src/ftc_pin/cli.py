@@ -226,9 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="control period [s] (default: 1e-4 two_link, 1e-3 panda)",
     )
-    p.add_argument(
-        "--fps", type=_positive_float, default=30.0, help="animation frames per second"
-    )
+    p.add_argument("--fps", type=_positive_float, default=30.0, help="animation frames per second")
     p.add_argument("--out", default="replay.html", help="the HTML file to write")
     p.add_argument(
         "--meshes",

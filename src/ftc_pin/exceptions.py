@@ -65,7 +65,6 @@ class UrdfError(FtcPinError, ValueError):
         super().__init__(f"{where}: {what}{problem}")
 
 
-
 class UnsupportedJointError(UrdfError):
     """A joint type (or feature such as ``<mimic>``) that ftc_pin does not support."""
 
@@ -79,7 +78,6 @@ class JointNotFoundError(FtcPinError, KeyError):
         ctx = f" ({context})" if context else ""
         self.context = context
         super().__init__(f"no joint {name!r}{ctx}; valid joints are: {', '.join(self.valid)}")
-
 
     def __str__(self) -> str:  # KeyError quotes its message otherwise
         return str(self.args[0])
@@ -95,7 +93,6 @@ class DimensionError(FtcPinError, ValueError):
         super().__init__(f"{name} has shape {shape}, expected {expected}")
 
 
-
 class NonFiniteError(FtcPinError, ValueError):
     """An input holds NaN or infinity."""
 
@@ -108,7 +105,6 @@ class NonFiniteError(FtcPinError, ValueError):
         super().__init__(f"{name} is not finite at {at}: {value!r}")
 
 
-
 class GainError(FtcPinError, ValueError):
     """A controller gain outside its valid range."""
 
@@ -117,7 +113,6 @@ class GainError(FtcPinError, ValueError):
         self.value = value
         self.expected = expected
         super().__init__(f"gain {name} = {value!r} is invalid: expected {expected}")
-
 
 
 class FaultError(FtcPinError, ValueError):
@@ -152,7 +147,6 @@ class DivergenceError(FtcPinError, RuntimeError):
             f"simulation diverged at t = {time:.6g} s (step {step}): "
             f"{quantity} of joint {joint!r} is {value:.6g} ({reason})"
         )
-
 
 
 def _picklable(value: object) -> object:

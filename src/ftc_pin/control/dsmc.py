@@ -143,7 +143,9 @@ class AdaptiveDSMC(Controller):
         if not isinstance(gains, DSMCGains):
             raise GainError("gains", gains, "a DSMCGains instance")
         if options is None:
-            options = DSMCOptions(law, boundary_layer, layer_scale, clip_to_effort, dead_zone, adapt)
+            options = DSMCOptions(
+                law, boundary_layer, layer_scale, clip_to_effort, dead_zone, adapt
+            )
         elif not isinstance(options, DSMCOptions):
             raise GainError("options", options, "a DSMCOptions instance")
         if options.clip_to_effort and not np.all(np.isfinite(robot.effort_limit)):

@@ -96,7 +96,9 @@ def check_options(kind: str, options: Mapping[str, Any]) -> None:
     k = _kind(kind)
     unknown = sorted(set(options) - set(k.options))
     if unknown:
-        raise GainError(f"options.{unknown[0]}", options[unknown[0]], f"one of {', '.join(k.options)}")
+        raise GainError(
+            f"options.{unknown[0]}", options[unknown[0]], f"one of {', '.join(k.options)}"
+        )
 
 
 def build_controller(

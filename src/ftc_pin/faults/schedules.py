@@ -107,5 +107,3 @@ class Intermittent(Schedule):
     @property
     def onset(self) -> float:
         return self.start
-
-

@@ -4,4 +4,11 @@ from .loading import BUNDLED_ROBOTS, example_robot_data_dir, load_robot
 from .model import Robot
 from .urdf_check import UrdfSummary, check_urdf
 
-__all__ = ["BUNDLED_ROBOTS", "Robot", "UrdfSummary", "check_urdf", "example_robot_data_dir", "load_robot"]
+__all__ = [
+    "BUNDLED_ROBOTS",
+    "Robot",
+    "UrdfSummary",
+    "check_urdf",
+    "example_robot_data_dir",
+    "load_robot",
+]

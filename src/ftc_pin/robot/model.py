@@ -258,5 +258,3 @@ class Robot:
             locked.append(jid)
         _, reduced_geom = pin.buildReducedModel(full, geom, locked, q_ref)
         return reduced_geom
-
-

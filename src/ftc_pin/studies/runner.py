@@ -41,7 +41,6 @@ class Interrupted(FtcPinError, RuntimeError):
         super().__init__(f"stopped by signal {signal.Signals(self.signum).name}")
 
 
-
 def check_workers(workers: object) -> int:
     """Number of local processes: ``None`` means all cores; otherwise an integer >= 1."""
     if workers is None:

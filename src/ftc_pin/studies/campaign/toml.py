@@ -35,6 +35,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raise CampaignError(f"{path}: not valid TOML: {exc}") from None
     return campaign_from_dict(data, source=str(path))
 
+
 def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Campaign:
     """Build a campaign from the TOML structure (a dict)."""
 
@@ -68,7 +69,9 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
     def pair(value: Any, key: str) -> tuple[float, float]:
         out = numbers(value, key)
         if len(out) != 2 or not out[0] <= out[1]:
-            raise CampaignError(f"{source}: {key} = {value!r}; expected [low, high] with low <= high")
+            raise CampaignError(
+                f"{source}: {key} = {value!r}; expected [low, high] with low <= high"
+            )
         return out  # type: ignore[return-value]
 
     check(data, ("campaign", "robots", "controllers", "faults", "disturbance"), "")
@@ -81,14 +84,14 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
     robots = []
     for i, r in enumerate(need(data, "robots", "")):
         where = f"robots[{i}]"
-        check(
-            r, ("source", "gravity", "locked_joints", "reference", "start_on_reference"), where
-        )
+        check(r, ("source", "gravity", "locked_joints", "reference", "start_on_reference"), where)
         ref = dict(r.get("reference", {"kind": "paper"}))
         robots.append(
             RobotSpec(
                 source=str(need(r, "source", where)),
-                gravity=None if r.get("gravity") is None else number(r["gravity"], f"{where}.gravity"),
+                gravity=None
+                if r.get("gravity") is None
+                else number(r["gravity"], f"{where}.gravity"),
                 locked_joints=tuple(r.get("locked_joints", ())),
                 reference=ref,
                 start_on_reference=bool(r.get("start_on_reference", False)),
@@ -126,8 +129,7 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
         check(dist, ("kind", "amplitude"), "disturbance")
         if dist.get("kind", "sinusoidal_velocity") != "sinusoidal_velocity":
             raise CampaignError(
-                f"{source}: disturbance.kind = {dist.get('kind')!r}; expected "
-                "'sinusoidal_velocity'"
+                f"{source}: disturbance.kind = {dist.get('kind')!r}; expected 'sinusoidal_velocity'"
             )
     try:
         return Campaign(
