@@ -65,7 +65,7 @@ def pack_parameters(
     adapt: bool,
     effort_limit: np.ndarray,
 ) -> np.ndarray:
-    """The parameter vector ``p`` of :func:`dsmc_step` (few arguments keep numba's dispatch cheap)."""
+    """The parameter vector ``p`` of :func:`dsmc_step` (few arguments: cheap numba dispatch)."""
     return np.concatenate(
         (
             np.asarray(l, dtype=float),

@@ -1,4 +1,4 @@
-"""The simulator: the closed loop, its integrators, the result, and a scenario that describes a run."""
+"""The simulator: the closed loop, its integrators, the result, and the scenario of a run."""
 
 from .integrators import INTEGRATORS, Integrator
 from .loop import simulate

@@ -107,7 +107,7 @@ class SimulationResult:
         speed_band: float = metrics.DEFAULT_SPEED_BAND,
         min_hold: float = 0.0,
     ) -> float:
-        """Time after ``start`` [s] until the joint's errors enter the bands for good (inf if never).
+        """Time after ``start`` [s] until the joint's errors enter the bands for good (or inf).
 
         ``min_hold`` [s]: the final stretch inside the bands must last at least
         this long before the end of the run to count.

@@ -1,1 +1,1 @@
-"""Studies built on the library: the paper's reproduction, the Panda example, campaigns, the runner."""
+"""Studies built on the library: the paper's reproduction, the Panda example, campaigns."""

@@ -124,7 +124,7 @@ def load_rows(out: str | Path, *, quarantine: bool = True) -> list[dict[str, Any
 
 
 def write_table(out: str | Path, rows: list[dict[str, Any]] | None = None):
-    """Write ``results.csv`` (and ``results.parquet`` where pyarrow is installed); return the table."""
+    """Write ``results.csv`` (and ``results.parquet`` with pyarrow); return the table."""
     import pandas as pd
 
     out = Path(out)

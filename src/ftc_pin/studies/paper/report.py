@@ -10,7 +10,6 @@ import os
 from pathlib import Path
 
 from .cases import PAPER_CASES, TABLE1_CLAIMS
-
 from .reproduce import Reproduction, gain_sets
 
 __all__ = ["write_reproduction_doc"]
