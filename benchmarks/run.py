@@ -34,7 +34,7 @@ from ftc_pin import (
     Sinusoid,
     SinusoidalVelocityDisturbance,
     Step,
-    _kernels,
+    _jit,
     load_robot,
     simulate,
 )
@@ -59,8 +59,8 @@ def bench_controller(name: str, gravity: float | None) -> dict:
         pin.computeGeneralizedGravity(m, d, q)
 
     out = {"robot": name, "raw_pinocchio_us": per_call_us(raw, 20000)}
-    for backend in ("numba", "numpy"):
-        if backend == "numba" and not _kernels.HAVE_NUMBA:
+    for backend in ("numba", "python"):
+        if backend == "numba" and not _jit.HAVE_NUMBA:
             continue
         for law, opts in (("paper", {}), ("per_joint", {"boundary_layer": "auto"})):
             ctrl = AdaptiveDSMC(robot, DSMCGains.paper(), 1e-4, law=law, backend=backend, **opts)
@@ -69,7 +69,7 @@ def bench_controller(name: str, gravity: float | None) -> dict:
                 ctrl.update(*states[next(it) % 64])
 
             out[f"update_{law}_{backend}_us"] = per_call_us(upd, 20000)
-    key = "numba" if _kernels.HAVE_NUMBA else "numpy"
+    key = _jit.BACKEND
     out["ratio_paper"] = out[f"update_paper_{key}_us"] / out["raw_pinocchio_us"]
     return out
 
@@ -335,7 +335,7 @@ def machine() -> dict:
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
         "packages": {n: ver(n) for n in ("pin", "numpy", "numba", "ftc_pin", "dask")},
-        "numba_kernels": _kernels.HAVE_NUMBA,
+        "backend": _jit.BACKEND,
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
     }
@@ -356,7 +356,7 @@ def main() -> int:
     Path(args.out).write_text(json.dumps(results, indent=1) + "\n")
 
     rows = []
-    backend = "numba" if _kernels.HAVE_NUMBA else "numpy"
+    backend = _jit.BACKEND
     for c in results["controller"]:
         rows.append(
             (
@@ -367,13 +367,13 @@ def main() -> int:
                 "<= 2x (stretch 1.5x)",
             )
         )
-        if "update_paper_numpy_us" in c and _kernels.HAVE_NUMBA:
+        if "update_paper_python_us" in c and _jit.HAVE_NUMBA:
             rows.append(
                 (
-                    "  same, numpy backend",
-                    f"{c['update_paper_numpy_us']:.2f} us",
+                    "  same law, plain-Python path (no numba)",
+                    f"{c['update_paper_python_us']:.2f} us",
                     "",
-                    f"{c['update_paper_numpy_us'] / c['raw_pinocchio_us']:.2f}x",
+                    f"{c['update_paper_python_us'] / c['raw_pinocchio_us']:.2f}x",
                     "",
                 )
             )

@@ -14,12 +14,8 @@ import argparse
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
-from multiprocessing import get_context
 from pathlib import Path
-
-from tqdm.auto import tqdm
 
 from ftc_pin.control.gains import DSMCGains
 from ftc_pin.exceptions import DivergenceError
@@ -30,6 +26,7 @@ from ftc_pin.studies.paper.reproduce import (
     evaluate,
     run_paper_case,
 )
+from ftc_pin.studies.runner import run_all
 
 BASE = DSMCGains.two_link_tuned()
 BEGIN, END = "<!-- robustness:begin -->", "<!-- robustness:end -->"
@@ -74,18 +71,17 @@ def _job(args):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--doc", default="docs/gains.md")
-    ap.add_argument("--workers", type=int, default=os.cpu_count())
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     vs = variants()
     jobs = [(label, g, dt, case) for label, g, dt in vs for case in PAPER_CASES]
     jobs.sort(key=lambda j: j[2])  # smallest dt (longest) first
     got: dict[tuple[str, int], tuple[object, str | None]] = {}
-    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-        futs = [pool.submit(_job, j) for j in jobs]
-        for fut in tqdm(as_completed(futs), total=len(futs), desc="robustness", unit="run"):
-            label, case, outcome, err = fut.result()
-            got[(label, case)] = (outcome, err)
+    for _, (label, case, outcome, err) in run_all(
+        _job, jobs, workers=args.workers, desc="robustness"
+    ):
+        got[(label, case)] = (outcome, err)
     rows = []
     for label, _, _ in vs:
         met = total = 0

@@ -14,8 +14,6 @@ import argparse
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +21,7 @@ import numpy as np
 from ftc_pin import DSMCGains
 from ftc_pin.exceptions import DivergenceError
 from ftc_pin.studies.panda import panda_fault_scenario
+from ftc_pin.studies.runner import run_all
 
 BEGIN, END = "<!-- panda:begin -->", "<!-- panda:end -->"
 FAULT_TIME = 3.0
@@ -106,8 +105,10 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     args = ap.parse_args()
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-        outs = list(pool.map(_run, sorted(RUNS, key=lambda r: r[3])))
+    runs = sorted(RUNS, key=lambda r: r[3])
+    outs: list = [None] * len(runs)
+    for i, out in run_all(_run, runs, workers=args.workers, desc="panda comparison"):
+        outs[i] = out
     outs.sort(key=lambda o: RUNS.index(o[0]))
     rows = [_row(*o) for o in outs]
     table = (

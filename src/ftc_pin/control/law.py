@@ -9,7 +9,7 @@ the finiteness check and the explicit-Euler step of chi, K_hat and xi_hat.
 It is compiled by numba when numba is installed and runs as plain Python
 otherwise (:mod:`ftc_pin._jit`); the two give identical results.
 
-With z = q - q_d (equation numbers of the paper, typos fixed as in NOTES.md)::
+With z = q - q_d (equation numbers of the paper, typos fixed as in docs/paper_notes.md)::
 
     S      = z' + l z                                                  (5)
     J      = S + chi                                                   (7)

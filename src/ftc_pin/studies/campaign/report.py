@@ -6,15 +6,14 @@ import math
 from pathlib import Path
 
 from ...exceptions import CampaignError
-from .storage import rows_dir, write_table
+from .storage import pandas, rows_dir, write_table
 
 __all__ = ["report", "summarize"]
 
 
 def summarize(df):
     """Per robot and controller: runs, recovery rate, median fault-tolerance time, median RMS."""
-    import pandas as pd
-
+    pd = pandas()
     faulted = df[df["fault_kind"] != "none"]
     rows: list[dict[str, object]] = []
     for (robot, ctrl), g in faulted.groupby(["robot", "controller"], sort=True):

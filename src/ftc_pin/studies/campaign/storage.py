@@ -17,7 +17,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ROW_COLUMNS", "load_rows", "rows_dir", "write_row", "write_series", "write_table"]
+from ...exceptions import FtcPinError
+
+__all__ = [
+    "ROW_COLUMNS",
+    "load_rows",
+    "pandas",
+    "rows_dir",
+    "write_row",
+    "write_series",
+    "write_table",
+]
 
 #: every column a stored row must have
 ROW_COLUMNS = (
@@ -45,6 +55,15 @@ ROW_COLUMNS = (
     "energy",
 )
 STATUSES = ("ok", "diverged", "failed")
+
+
+def pandas():
+    """The pandas module, or an error that names the extra to install."""
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover - an extra
+        raise FtcPinError("campaign tables need pandas: pip install 'ftc_pin[campaign]'") from None
+    return pd
 
 
 def rows_dir(out: str | Path) -> Path:
@@ -125,11 +144,11 @@ def load_rows(out: str | Path, *, quarantine: bool = True) -> list[dict[str, Any
 
 def write_table(out: str | Path, rows: list[dict[str, Any]] | None = None):
     """Write ``results.csv`` (and ``results.parquet`` with pyarrow); return the table."""
-    import pandas as pd
-
+    pd = pandas()
     out = Path(out)
     rows = load_rows(out) if rows is None else rows
-    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS) + ["wall_time"])
+    # wall times stay in the row files: the committed table is the same on every rerun
+    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     if len(df):
         df = df.sort_values(
             ["robot", "controller", "fault_joint", "factor", "onset", "scenario"]
