@@ -18,7 +18,8 @@ in the run, extended periodically. The torque, smoothed by a centred moving
 average of ``width`` samples (to look through the switching), reconverges
 when its distance to that profile stays below ``band_fraction`` times the
 profile's peak |tau| to the end. The last ``width`` samples see a truncated
-window and are left out.
+window and are left out; the first ``width // 2`` see one too and give no
+verdict (each sample still enters the full windows that follow them).
 
 **RMS** and **max** error, **chattering** (total variation per second) and
 **energy** (the integral of tau^2, rectangle rule under the zero-order hold).
@@ -146,8 +147,10 @@ def torque_reconvergence_time(
     idx = (np.arange(end) - (end - per)) % per
     dev = np.abs(avg[:end] - profile[idx])
     band = band_fraction * max(float(np.abs(profile).max()), 1e-12)
+    ok = dev <= band
+    ok[: width // 2] = True  # truncated windows at the start as well: no verdict there
     i0 = int(np.searchsorted(t, start - 1e-12))
-    return settling_time(t[i0:end], dev[i0:] <= band)
+    return settling_time(t[i0:end], ok[i0:])
 
 
 def rms(x: np.ndarray) -> np.ndarray:
