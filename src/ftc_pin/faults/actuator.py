@@ -14,7 +14,10 @@ Outside it (provided to study what the law does when its assumptions fail):
 
 - :class:`StuckActuator` (applied torque frozen at a value),
 - :class:`BiasActuator` (an additive torque offset),
-- :class:`LockedJoint` (the joint is held in place by the plant).
+- :class:`LockedJoint` (the joint is held in place by the plant),
+- :class:`CommandDropout` (the drive holds its last command; a communication fault).
+
+Sensor faults, on the way back from the plant, are in :mod:`ftc_pin.faults.sensor`.
 """
 
 from __future__ import annotations
@@ -27,7 +30,14 @@ import numpy as np
 from ..exceptions import FaultError
 from .schedules import Schedule, Step, _finite
 
-__all__ = ["ActuatorFault", "BiasActuator", "LockedJoint", "LossOfEffectiveness", "StuckActuator"]
+__all__ = [
+    "ActuatorFault",
+    "BiasActuator",
+    "CommandDropout",
+    "LockedJoint",
+    "LossOfEffectiveness",
+    "StuckActuator",
+]
 
 
 @dataclass(frozen=True)
@@ -58,6 +68,10 @@ class ActuatorFault(ABC):
 
     def locks(self, t: float) -> bool:
         """Whether the plant must hold the joint still at time ``t`` (only LockedJoint)."""
+        return False
+
+    def holds(self, t: float) -> bool:
+        """Whether the drive holds its last command at time ``t`` (only CommandDropout)."""
         return False
 
     @property
@@ -148,4 +162,22 @@ class LockedJoint(ActuatorFault):
         return None
 
     def locks(self, t: float) -> bool:
+        return self.schedule.activation(t) > 0.0
+
+
+@dataclass(frozen=True)
+class CommandDropout(ActuatorFault):
+    """The drive receives no new command while the fault acts and holds the last one it got.
+
+    A communication fault (a lost bus frame, a stalled real-time loop) on the
+    command path, before the drive's own dynamics: see
+    :mod:`ftc_pin.plant.actuators` for where it sits. Give it a
+    :class:`~ftc_pin.faults.schedules.Window` schedule for a dropout that ends.
+    """
+
+    def apply(self, t: float, index: int, tau: np.ndarray) -> None:
+        return None
+
+    def holds(self, t: float) -> bool:
+        """Whether the drive holds its last command at time ``t``."""
         return self.schedule.activation(t) > 0.0

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from ..exceptions import FaultError
 
-__all__ = ["Schedule", "Step", "Ramp", "Intermittent"]
+__all__ = ["Intermittent", "Ramp", "Schedule", "Step", "Window"]
 
 
 def _finite(name: str, value: float, *, minimum: float | None = None) -> float:
@@ -107,3 +107,33 @@ class Intermittent(Schedule):
     @property
     def onset(self) -> float:
         return self.start
+
+
+@dataclass(frozen=True)
+class Window(Schedule):
+    """Fault on from ``start`` [s] for ``duration`` [s], then recovered (inf: for good)."""
+
+    start: float
+    duration: float = math.inf
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _finite("Window.start", self.start, minimum=0.0))
+        try:
+            d = float(self.duration)
+        except (TypeError, ValueError):
+            raise FaultError(f"Window.duration = {self.duration!r}: expected a number") from None
+        if not d > 0.0:  # also refuses NaN
+            raise FaultError(f"Window.duration = {self.duration!r}: expected a duration > 0 s")
+        object.__setattr__(self, "duration", d)
+
+    def activation(self, t: float) -> float:
+        return 1.0 if self.start <= t < self.start + self.duration else 0.0
+
+    @property
+    def onset(self) -> float:
+        return self.start
+
+    @property
+    def end(self) -> float:
+        """When the fault is over [s] (inf if it never is)."""
+        return self.start + self.duration

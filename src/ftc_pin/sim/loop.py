@@ -1,14 +1,19 @@
-"""The plant simulator: a controller at a fixed period, faults on the actuation
-path, disturbance and friction, forward dynamics by Pinocchio's ABA.
+"""The closed loop: controller -> actuators -> plant -> sensors -> controller.
 
 Per control period [t_k, t_k + dt):
 
-1. the reference gives q_d, q_d', q_d'' at t_k;
-2. the controller computes tau_cmd from the measured q, v (zero-order hold);
-3. the faults map tau_cmd to tau_applied (held over the period);
-4. the plant integrates H q'' = tau_applied + tau_d(t, q, v) - F(v) - C v - G
-   (ABA) over the period with RK4 or semi-implicit Euler, ``substeps`` times.
+1. the sensors read the true state (noise, quantisation, velocity estimate,
+   sensor faults, delay; :mod:`ftc_pin.plant.sensors`);
+2. the reference gives q_d, q_d', q_d'' at t_k;
+3. the controller computes tau_cmd from the *measured* state, with its own
+   model of the arm (zero-order hold);
+4. the actuators turn it into the applied torque (delay, command dropout, rate
+   limit, lag, saturation, then the actuator faults; :mod:`ftc_pin.plant.actuators`);
+5. the plant engine integrates the *true* arm under the applied torque, the
+   disturbance and the friction over the period (:mod:`ftc_pin.sim.engine`).
 
+With the defaults (the plant is the controller's robot, ideal actuators and
+sensors, the Pinocchio engine) this is the ideal loop of the paper, bit for bit.
 The run stops with :class:`~ftc_pin.exceptions.DivergenceError` (time, step,
 joint) as soon as a state or torque is non-finite or runs away; it never
 returns NaN arrays.
@@ -20,7 +25,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import pinocchio as pin
 from tqdm.auto import tqdm
 
 from .. import _jit
@@ -28,9 +32,13 @@ from ..control.base import Controller
 from ..disturbances import Disturbance
 from ..exceptions import DimensionError, DivergenceError, FaultError, FtcPinError, GainError
 from ..faults.actuator import ActuatorFault
+from ..faults.sensor import SensorFault
+from ..plant.actuators import ActuatorChain, Actuators
+from ..plant.sensors import SensorChain, Sensors
 from ..references import Reference
 from ..robot.model import Robot
-from .integrators import INTEGRATORS, Integrator, Stepper
+from .engine import ENGINES, Engine, PinocchioEngine
+from .integrators import INTEGRATORS, Integrator
 from .result import SimulationResult
 
 __all__ = ["simulate"]
@@ -54,6 +62,43 @@ def _positive_number(name: str, value: object, expected: str) -> float:
     return x
 
 
+def _check_plant(robot: Robot, plant: Robot) -> None:
+    if not isinstance(plant, Robot):
+        raise GainError(
+            "plant", plant, "a Robot (the true arm), e.g. from ftc_pin.plant.make_plant"
+        )
+    if plant.joint_names != robot.joint_names:
+        only_model = [j for j in robot.joint_names if j not in plant.joint_names]
+        only_plant = [j for j in plant.joint_names if j not in robot.joint_names]
+        detail = (
+            f"only in the model: {only_model}; only in the plant: {only_plant}"
+            if only_model or only_plant
+            else "the same joints in another order"
+        )
+        raise FaultError(
+            f"the plant {plant.name!r} and the controller's model {robot.name!r} must have the "
+            f"same joints in the same order: {detail}"
+        )
+
+
+def _make_engine(
+    engine: str | Engine,
+    plant: Robot,
+    disturbance: Disturbance | None,
+    substeps: int,
+    integrator: Integrator,
+) -> Engine:
+    if isinstance(engine, Engine):
+        return engine
+    if engine == "pinocchio":
+        return PinocchioEngine(plant, disturbance, substeps, integrator)
+    if engine == "mujoco":
+        from ..plant.mujoco import MujocoEngine
+
+        return MujocoEngine(plant, disturbance, substeps)
+    raise GainError("engine", engine, f"one of {', '.join(ENGINES)} or an Engine")
+
+
 def simulate(
     robot: Robot,
     controller: Controller,
@@ -61,7 +106,7 @@ def simulate(
     *,
     duration: float,
     dt: float,
-    faults: Sequence[ActuatorFault] = (),
+    faults: Sequence[ActuatorFault | SensorFault] = (),
     disturbance: Disturbance | None = None,
     q0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
@@ -69,33 +114,49 @@ def simulate(
     substeps: int = 1,
     progress: bool | None = None,
     max_velocity: float | None = None,
+    plant: Robot | None = None,
+    actuators: Actuators | None = None,
+    sensors: Sensors | None = None,
+    engine: str | Engine = "pinocchio",
 ) -> SimulationResult:
     """Simulate the closed loop for ``duration`` seconds at control period ``dt``.
 
     Args:
-        robot: the plant.
+        robot: the arm as the controller knows it (joint names, limits); also the
+            plant unless ``plant`` is given.
         controller: a :class:`~ftc_pin.Controller` (e.g. :class:`~ftc_pin.AdaptiveDSMC`)
             built with the same ``dt``; it is reset first.
         reference: gives q_d, q_d', q_d'' (e.g. ``Sinusoid.paper()``).
         duration: simulated time [s], a whole number of periods.
         dt: control period [s]; the plant step is ``dt / substeps``.
-        faults: actuator faults, applied in order to the commanded torque.
+        faults: actuator faults (applied in order after the actuators' own
+            stages), command dropouts, and sensor faults (applied in order after
+            the sensors' noise).
         disturbance: tau_d(t, q, v), added to the applied torque.
-        q0, v0: initial state (zeros by default, as in the paper).
-        integrator: ``"rk4"`` or ``"semi_implicit_euler"``.
+        q0, v0: initial true state (zeros by default, as in the paper).
+        integrator: ``"rk4"`` or ``"semi_implicit_euler"`` (Pinocchio engine).
         substeps: plant integration steps per control period.
         progress: show a progress bar (None: only on a terminal).
         max_velocity: |v| above which the run counts as diverged [rad/s];
             default max(1000, 100 x the largest URDF velocity limit).
+        plant: the true arm, when it is not ``robot`` (a payload, other masses:
+            :func:`ftc_pin.plant.make_plant`); same joints in the same order.
+        actuators: :class:`~ftc_pin.plant.Actuators` (default: ideal).
+        sensors: :class:`~ftc_pin.plant.Sensors` (default: ideal).
+        engine: ``"pinocchio"`` (default), ``"mujoco"`` (``pip install
+            'ftc_pin[mujoco]'``) or an :class:`~ftc_pin.sim.engine.Engine`.
 
     Returns:
-        A :class:`~ftc_pin.SimulationResult`.
+        A :class:`~ftc_pin.SimulationResult`; its metrics use the true state.
 
     Raises:
         DivergenceError: a non-finite or runaway state or torque (time, step, joint).
         DimensionError: the controller returned a torque of the wrong size.
-        FaultError: a fault names a joint that does not exist, or the sizes disagree.
-        GainError: a bad period, duration, integrator, substeps or max_velocity.
+        FaultError: a fault names a joint that does not exist, the sizes
+            disagree, or the plant's joints differ from the model's.
+        GainError: a bad period, duration, integrator, substeps, max_velocity,
+            actuator or sensor setting (a delay that is not whole periods names
+            the nearest valid one).
     """
     if not isinstance(robot, Robot):
         raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
@@ -124,16 +185,26 @@ def simulate(
         )
     if disturbance is not None and not callable(disturbance):
         raise FaultError(f"disturbance = {disturbance!r}: expected a Disturbance")
+    plant = robot if plant is None else plant
+    if plant is not robot:
+        _check_plant(robot, plant)
+    if actuators is not None and not isinstance(actuators, Actuators):
+        raise GainError("actuators", actuators, "an ftc_pin.plant.Actuators")
+    if sensors is not None and not isinstance(sensors, Sensors):
+        raise GainError("sensors", sensors, "an ftc_pin.plant.Sensors")
     faults = tuple(faults)
     bound: list[tuple[ActuatorFault, int]] = []
+    sensed: list[tuple[SensorFault, int]] = []
     for f in faults:
-        if not isinstance(f, ActuatorFault):
-            raise FaultError(f"faults must be ActuatorFault objects, got {f!r}")
+        if not isinstance(f, (ActuatorFault, SensorFault)):
+            raise FaultError(f"faults must be ActuatorFault or SensorFault objects, got {f!r}")
         try:
-            bound.append((f, robot.joint_index(f.joint)))
+            i = robot.joint_index(f.joint)
         except FtcPinError as exc:
             raise FaultError(f"fault {f!r}: {exc}") from None
+        (bound if isinstance(f, ActuatorFault) else sensed).append((f, i))  # type: ignore[arg-type]
     lockers = [(f, i) for f, i in bound if type(f).locks is not ActuatorFault.locks]
+    holders = [(f, i) for f, i in bound if type(f).holds is not ActuatorFault.holds]
     if max_velocity is None:
         finite = robot.velocity_limit[np.isfinite(robot.velocity_limit)]
         max_velocity = max(1000.0, 100.0 * float(finite.max())) if finite.size else 1000.0
@@ -144,29 +215,22 @@ def simulate(
     q = _check_state(robot, "q0", q0)
     v = _check_state(robot, "v0", v0)
 
-    model = robot.model
-    data = model.createData()
-    config = robot.configuration
-    aba = pin.aba
-    friction = robot.friction if robot.has_friction else None
-    dist = disturbance
-    tau_a = np.zeros(n)
-    lock: np.ndarray | None = None
-
-    def accel(t: float, qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        tau = tau_a
-        if dist is not None:
-            tau = tau + dist(t, qq, vv)
-        if friction is not None:
-            tau = tau - friction(vv)
-        if lock is None:
-            return aba(model, data, config(qq), vv, tau)
-        return _locked_accel(model, data, config(qq), vv, tau, lock)
+    chain = None
+    if actuators is not None and (not actuators.ideal or holders):
+        chain = ActuatorChain(actuators, n, dt, plant.effort_limit)
+    elif holders:
+        chain = ActuatorChain(Actuators(), n, dt, plant.effort_limit)
+    reader = None
+    if (sensors is not None and not sensors.ideal) or sensed:
+        reader = SensorChain(sensors or Sensors(), sensed, n, dt)
+    eng = _make_engine(engine, plant, disturbance, substeps, integrator)
 
     N1 = steps + 1
     t_arr = np.arange(N1) * dt
     Q = np.empty((N1, n))
     V = np.empty((N1, n))
+    QM = np.empty((N1, n)) if reader is not None else Q
+    VM = np.empty((N1, n)) if reader is not None else V
     QR, VR, AR = (
         np.ascontiguousarray(np.broadcast_to(x, (N1, n))) for x in reference.sample(t_arr)
     )
@@ -175,13 +239,13 @@ def simulate(
     TC = np.empty((N1, n))
     TA = np.empty((N1, n))
     FA = np.zeros((N1, n), dtype=bool)
+    SAT = np.zeros((N1, n), dtype=bool)
+    RATE = np.zeros((N1, n), dtype=bool)
     layout = controller.state_layout() if hasattr(controller, "state_layout") else ()
     width = sum(int(np.prod(shape)) for _, shape in layout)
     CS = np.empty((N1, width))
 
     controller.reset()
-    h = dt / substeps
-    stepper = Stepper(integrator, n)
     chunk = max(1, steps // 200)
     bar = tqdm(
         total=steps,
@@ -205,16 +269,34 @@ def simulate(
             tk = t_arr[k]
             Q[k] = q
             V[k] = v
+            if reader is not None:
+                qm, vm = reader.measure(tk, q, v)
+                QM[k] = qm
+                VM[k] = vm
+            else:
+                qm, vm = q, v
             if width:
                 controller.state_vector(CS[k])
-            tau_c = controller.update(q, v, QR[k], VR[k], AR[k])
+            tau_c = controller.update(qm, vm, QR[k], VR[k], AR[k])
             if not (isinstance(tau_c, np.ndarray) and tau_c.shape == (n,)):
                 shape = np.shape(tau_c)
                 raise DimensionError(f"the torque returned by {label}.update", shape, (n,))
             if not tau_c @ tau_c < 1e24:  # also False for NaN
                 diverged(k, tk, "tau_cmd", tau_c, 1e12)
             TC[k] = tau_c
-            tau_a = tau_c.copy()
+            if chain is not None:
+                hold = None
+                if holders:
+                    hold = np.zeros(n, dtype=bool)
+                    for f, i in holders:
+                        if f.holds(tk):
+                            hold[i] = True
+                            FA[k, i] = True
+                tau_a = chain.step(tau_c, hold)
+                SAT[k] = chain.saturated
+                RATE[k] = chain.rate_limited
+            else:
+                tau_a = tau_c.copy()
             for f, i in bound:
                 f.apply(tk, i, tau_a)
                 if f.active(tk):
@@ -232,10 +314,7 @@ def simulate(
                     lock = mask
                     v = v.copy()
                     v[mask] = 0.0  # the joint is caught and held
-            ts = tk
-            for _ in range(substeps):
-                q, v = stepper.step(accel, ts, q, v, h)
-                ts += h
+            q, v = eng.advance(tk, q, v, tau_a, dt, lock)
             if not (v @ v < vmax2 and q @ q < qmax2):  # also False for NaN
                 if not np.all(np.abs(v) < vmax):
                     diverged(k + 1, tk + dt, "v", v, vmax)
@@ -245,6 +324,7 @@ def simulate(
                 bar.update(min(chunk, steps - bar.n))
     finally:
         bar.close()
+        eng.close()
 
     states: dict[str, np.ndarray] = {}
     col = 0
@@ -254,7 +334,7 @@ def simulate(
         arr.setflags(write=False)
         states[name] = arr
         col += size
-    for arr in (t_arr, Q, V, QR, VR, AR, TC, TA, FA):
+    for arr in (t_arr, Q, V, QM, VM, QR, VR, AR, TC, TA, FA, SAT, RATE):
         arr.setflags(write=False)
     return SimulationResult(
         robot=robot,
@@ -277,23 +357,13 @@ def simulate(
         backend={
             "controller": str(getattr(controller, "backend", "python")),
             "integrator": _jit.BACKEND,
+            "engine": eng.name,
         },
+        q_meas=QM,
+        v_meas=VM,
+        saturated=SAT,
+        rate_limited=RATE,
+        plant=plant,
+        actuators=actuators or Actuators(),
+        sensors=sensors or Sensors(),
     )
-
-
-def _locked_accel(
-    model: pin.Model,
-    data: pin.Data,
-    q: np.ndarray,
-    v: np.ndarray,
-    tau: np.ndarray,
-    lock: np.ndarray,
-) -> np.ndarray:
-    """Accelerations with the joints in ``lock`` held (zero acceleration)."""
-    H = pin.crba(model, data, q)
-    b = pin.nonLinearEffects(model, data, q, v)
-    free = ~lock
-    a = np.zeros_like(v)
-    if free.any():
-        a[free] = np.linalg.solve(H[np.ix_(free, free)], (tau - b)[free])
-    return a

@@ -17,6 +17,8 @@ import numpy as np
 from ..analysis import metrics
 from ..exceptions import FaultError
 from ..faults.actuator import ActuatorFault
+from ..plant.actuators import Actuators
+from ..plant.sensors import Sensors
 from ..references import Reference
 from ..robot.model import Robot
 
@@ -31,8 +33,10 @@ class SimulationResult:
     are the torques held over [t[k], t[k] + dt) (the last row is computed but
     not applied).
 
+    Every array is the *true* state of the plant except ``q_meas`` and ``v_meas``.
+
     Attributes:
-        robot: the simulated arm.
+        robot: the arm as the controller knows it (joint names and limits).
         t: sample times [s], shape (N+1,).
         q, v: joint positions and velocities, shape (N+1, nv).
         q_ref, v_ref, a_ref: the reference at each sample.
@@ -46,8 +50,14 @@ class SimulationResult:
         reference: the reference trajectory (its ``period`` feeds the torque metric).
         controller: a description of the controller (its ``repr``).
         backend: the path the controller's kernels ran on (``"numba"`` or
-            ``"python"``), and the integrator's, e.g. ``{"controller": "numba",
-            "integrator": "numba"}``.
+            ``"python"``), the integrator's, and the plant engine, e.g.
+            ``{"controller": "numba", "integrator": "numba", "engine": "pinocchio"}``.
+        q_meas, v_meas: what the controller read (the same arrays as ``q``, ``v``
+            with ideal sensors). Metrics never use them.
+        saturated, rate_limited: per sample and joint, whether the actuators'
+            saturation or rate limit changed the command (bool).
+        plant: the true arm (``robot`` unless a mismatched plant was given).
+        actuators, sensors: the plant's actuator and sensor settings.
     """
 
     robot: Robot
@@ -68,6 +78,13 @@ class SimulationResult:
     reference: Reference
     controller: str = ""
     backend: Mapping[str, str] = field(default_factory=dict)
+    q_meas: np.ndarray | None = None
+    v_meas: np.ndarray | None = None
+    saturated: np.ndarray | None = None
+    rate_limited: np.ndarray | None = None
+    plant: Robot | None = None
+    actuators: Actuators | None = None
+    sensors: Sensors | None = None
 
     # ------------------------------------------------------------ conveniences
     @property
@@ -84,6 +101,19 @@ class SimulationResult:
     def fault_onset(self) -> float | None:
         """Earliest fault onset [s], or None without faults."""
         return min((f.onset for f in self.faults), default=None)
+
+    @property
+    def measurement_error(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q_meas - q, v_meas - v): what the sensors got wrong [rad], [rad/s]."""
+        qm = self.q if self.q_meas is None else self.q_meas
+        vm = self.v if self.v_meas is None else self.v_meas
+        return qm - self.q, vm - self.v
+
+    def saturation_time(self) -> np.ndarray:
+        """Time spent saturated, per joint [s]."""
+        if self.saturated is None:
+            return np.zeros(self.robot.nv)
+        return self.saturated[:-1].sum(axis=0) * self.dt
 
     def faulted_joints(self) -> tuple[int, ...]:
         """Indices of the joints that are faulted at some time."""

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..control.base import Controller
 from ..disturbances import Disturbance
+from ..exceptions import GainError
 from ..faults.actuator import ActuatorFault
+from ..faults.sensor import SensorFault
+from ..plant.actuators import Actuators
+from ..plant.presets import PlantPreset
+from ..plant.sensors import Sensors
 from ..references import Reference
 from ..robot.model import Robot
 from .integrators import Integrator
@@ -35,13 +41,17 @@ class Scenario:
     reference: Reference
     duration: float
     dt: float
-    faults: tuple[ActuatorFault, ...] = ()
+    faults: tuple[ActuatorFault | SensorFault, ...] = ()
     disturbance: Disturbance | None = None
     q0: np.ndarray | None = None
     v0: np.ndarray | None = None
     integrator: Integrator = "rk4"
     substeps: int = 1
     max_velocity: float | None = None
+    plant: Robot | None = None
+    actuators: Actuators | None = None
+    sensors: Sensors | None = None
+    engine: str = "pinocchio"
     name: str = ""
 
     def run(self, *, progress: bool | None = None) -> SimulationResult:
@@ -60,4 +70,24 @@ class Scenario:
             substeps=self.substeps,
             progress=progress,
             max_velocity=self.max_velocity,
+            plant=self.plant,
+            actuators=self.actuators,
+            sensors=self.sensors,
+            engine=self.engine,
+        )
+
+    def realistic(self, preset: PlantPreset, *, plant: Robot | None = None) -> Scenario:
+        """The same scenario on a realistic plant: the preset's actuators and sensors.
+
+        Raises:
+            GainError: the preset's control period differs from the scenario's.
+        """
+        if not math.isclose(preset.dt, self.dt, rel_tol=1e-12):
+            raise GainError("preset.dt", preset.dt, f"the scenario's control period {self.dt} s")
+        return replace(
+            self,
+            actuators=preset.actuators,
+            sensors=preset.sensors,
+            plant=self.plant if plant is None else plant,
+            name=f"{self.name} [{preset.name}]",
         )

@@ -1,0 +1,13 @@
+"""The realistic plant: a true arm that differs from the model, actuators, sensors, presets.
+
+The closed loop is controller -> actuators -> plant -> sensors -> controller;
+:func:`ftc_pin.simulate` takes ``plant=``, ``actuators=``, ``sensors=`` and
+``engine=``. Every stage is a frozen, validated object with units in its
+docstring, and the defaults are the ideal loop.
+"""
+
+from .actuators import Actuators
+from .presets import PlantPreset, franka_like, from_urdf, ideal
+from .sensors import Sensors
+
+__all__ = ["Actuators", "PlantPreset", "Sensors", "franka_like", "from_urdf", "ideal"]

@@ -1,0 +1,194 @@
+"""Actuators in the plant: what happens to a command between the controller and the joint.
+
+Stages, in this order, once per control period (the result is held over the
+period, a zero-order hold):
+
+1. **transport delay** of ``delay`` [s], a whole number of periods: the drive
+   acts on the command sent ``delay`` earlier;
+2. **command dropout** (:class:`~ftc_pin.faults.actuator.CommandDropout`): while
+   it acts, the drive keeps the last command it received;
+3. **rate limit** ``rate_limit`` [N m/s] on the command, as Franka's control
+   interface applies it: the command changes by at most ``rate_limit dt`` per period;
+4. **first-order lag** ``time_constant`` [s] (motor bandwidth), discretised
+   exactly at the period: y_k = y_{k-1} + (1 - exp(-dt / T)) (u_k - y_{k-1});
+5. **saturation** at ``effort_limit`` [N m]: ``"urdf"`` takes the plant's URDF limits;
+6. the **actuator faults** (loss of effectiveness, stuck, bias), applied in the
+   order given to :func:`~ftc_pin.simulate`. A joint with effectiveness e can
+   therefore deliver at most e times its effort limit.
+
+At the first period the delay line, the rate limiter and the lag start at the
+first command (the arm starts as if that command had been applied for long),
+so a run does not begin with an artificial torque ramp from zero. The default
+:class:`Actuators` is ideal: every stage is off, and the applied torque is
+the faults' map of the command, bit for bit as without actuators.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ..exceptions import GainError
+
+__all__ = ["ActuatorChain", "Actuators"]
+
+
+def _nonneg_vector(name: str, value: object, unit: str) -> float | tuple[float, ...] | None:
+    """None, a number >= 0 or a tuple of them; NaN and negatives are refused by name."""
+    if value is None:
+        return None
+    if isinstance(value, (list, tuple, np.ndarray)):
+        out = []
+        for i, x in enumerate(value):
+            out.append(_nonneg_vector(f"{name}[{i}]", x, unit))
+        return tuple(out)  # type: ignore[return-value]
+    if isinstance(value, bool):
+        raise GainError(name, value, f"a number >= 0 {unit}")
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise GainError(name, value, f"a number >= 0 {unit}") from None
+    if math.isnan(x) or x < 0.0:
+        raise GainError(name, value, f"a number >= 0 {unit}")
+    return x
+
+
+def whole_periods(name: str, seconds: float, dt: float) -> int:
+    """``seconds`` as a whole number of periods ``dt``, or an error naming the nearest valid one."""
+    k = int(round(seconds / dt))
+    if not math.isclose(k * dt, seconds, rel_tol=1e-9, abs_tol=1e-12):
+        near = max(k, 0) * dt
+        raise GainError(
+            name,
+            seconds,
+            f"a whole number of control periods dt = {dt:g} s; the nearest is {near:g} s",
+        )
+    return k
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """The drives between controller and plant (module docstring for the order of the stages).
+
+    Attributes:
+        effort_limit: saturation [N m]: None (none), ``"urdf"`` (the plant's URDF
+            ``<limit effort>``), a number, or one per joint.
+        rate_limit: largest change of the command [N m/s], None for none; one or per joint.
+        time_constant: first-order lag of the motor [s], None or 0 for none; one or per joint.
+        delay: transport delay [s], a whole number of control periods (checked
+            by :func:`~ftc_pin.simulate` against its ``dt``).
+    """
+
+    effort_limit: float | tuple[float, ...] | Literal["urdf"] | None = None
+    rate_limit: float | tuple[float, ...] | None = None
+    time_constant: float | tuple[float, ...] | None = None
+    delay: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.effort_limit != "urdf":
+            lim = _nonneg_vector("effort_limit", self.effort_limit, "N m")
+            object.__setattr__(self, "effort_limit", lim)
+        object.__setattr__(
+            self, "rate_limit", _nonneg_vector("rate_limit", self.rate_limit, "N m/s")
+        )
+        object.__setattr__(
+            self, "time_constant", _nonneg_vector("time_constant", self.time_constant, "s")
+        )
+        delay = _nonneg_vector("delay", self.delay, "s")
+        if isinstance(delay, tuple) or delay is None or not math.isfinite(delay):
+            raise GainError("delay", self.delay, "one finite number >= 0 s")
+        object.__setattr__(self, "delay", delay)
+
+    @property
+    def ideal(self) -> bool:
+        """True when every stage is off."""
+        return (
+            self.effort_limit is None
+            and self.rate_limit is None
+            and not self.time_constant
+            and self.delay == 0.0
+        )
+
+
+def _per_joint(name: str, value: float | tuple[float, ...], n: int) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)) if np.ndim(value) == 0 else None
+    if arr is None:
+        if len(value) != n:  # type: ignore[arg-type]
+            raise GainError(name, value, f"one value or {n} values (one per joint)")
+        arr = np.asarray(value, dtype=float)
+    return np.array(arr, dtype=float)
+
+
+class ActuatorChain:
+    """The running state of :class:`Actuators` for one simulation (made by ``simulate``).
+
+    Args:
+        actuators: the configuration.
+        n: number of joints.
+        dt: control period [s].
+        urdf_effort: the plant's URDF effort limits [N m] (for ``effort_limit="urdf"``).
+    """
+
+    def __init__(self, actuators: Actuators, n: int, dt: float, urdf_effort: np.ndarray) -> None:
+        a = actuators
+        self.n = n
+        self.delay_steps = whole_periods("actuators.delay", a.delay, dt)
+        if a.effort_limit == "urdf":
+            lim = np.asarray(urdf_effort, dtype=float).copy()
+        elif a.effort_limit is None:
+            lim = None
+        else:
+            lim = _per_joint("actuators.effort_limit", a.effort_limit, n)
+        self.limit = lim
+        self.rate = None if a.rate_limit is None else _per_joint("rate_limit", a.rate_limit, n) * dt
+        tc = None if not a.time_constant else _per_joint("time_constant", a.time_constant, n)
+        self.alpha = None
+        if tc is not None:
+            with np.errstate(divide="ignore"):
+                self.alpha = np.where(tc > 0.0, -np.expm1(-dt / np.where(tc > 0, tc, 1.0)), 1.0)
+        self._line: list[np.ndarray] = []
+        self._last: np.ndarray | None = None  # last command the drive received
+        self._rated: np.ndarray | None = None
+        self._lagged: np.ndarray | None = None
+        #: joints the saturation changed in the last period
+        self.saturated = np.zeros(n, dtype=bool)
+        #: joints the rate limit changed in the last period
+        self.rate_limited = np.zeros(n, dtype=bool)
+
+    def step(self, tau_cmd: np.ndarray, hold: np.ndarray | None) -> np.ndarray:
+        """The drive output for this period [N m], before the actuator faults (a new array).
+
+        Args:
+            tau_cmd: the command the controller sends now [N m].
+            hold: joints whose command is dropped this period (CommandDropout), or None.
+
+        After the call, :attr:`saturated` and :attr:`rate_limited` tell which
+        joints the saturation and the rate limit changed this period.
+        """
+        u = tau_cmd
+        if self.delay_steps:
+            if not self._line:
+                self._line = [tau_cmd.copy() for _ in range(self.delay_steps)]
+            self._line.append(tau_cmd.copy())
+            u = self._line.pop(0)
+        if hold is not None and self._last is not None:
+            u = np.where(hold, self._last, u)
+        self._last = u
+        if self.rate is not None:
+            prev = u if self._rated is None else self._rated
+            lo, hi = prev - self.rate, prev + self.rate
+            self.rate_limited = (u < lo) | (u > hi)
+            u = np.clip(u, lo, hi)
+            self._rated = u
+        if self.alpha is not None:
+            prev = u if self._lagged is None else self._lagged
+            u = prev + self.alpha * (u - prev)
+            self._lagged = u
+        if self.limit is not None:
+            self.saturated = np.abs(u) > self.limit
+            if self.saturated.any():
+                u = np.clip(u, -self.limit, self.limit)
+        return u.copy() if u is tau_cmd else u

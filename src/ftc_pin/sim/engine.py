@@ -1,0 +1,126 @@
+"""Plant engines: what integrates the true arm over one control period.
+
+An engine owns the plant's dynamics. It is given the torque the actuators
+apply, held over the period (zero-order hold), and advances the true state.
+:class:`PinocchioEngine` integrates Pinocchio's ABA with RK4 or semi-implicit
+Euler (:mod:`ftc_pin.sim.integrators`); :mod:`ftc_pin.plant.mujoco` provides
+an independent engine on MuJoCo. Both add the disturbance tau_d(t, q, v) and
+subtract the URDF friction F(v) = damping v + coulomb sgn(v) of the plant's
+:class:`~ftc_pin.Robot`, and both hold locked joints still.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+
+from ..disturbances import Disturbance
+from ..exceptions import GainError
+from ..robot.model import Robot
+from .integrators import INTEGRATORS, Integrator, Stepper
+
+__all__ = ["ENGINES", "Engine", "PinocchioEngine"]
+
+#: engine names that :func:`ftc_pin.simulate` accepts
+ENGINES = ("pinocchio", "mujoco")
+
+
+class Engine(ABC):
+    """Base class of the plant engines.
+
+    Args:
+        robot: the true arm (the plant), which may differ from the controller's model.
+        disturbance: tau_d(t, q, v) [N m] added to the applied torque, or None.
+        substeps: integration steps per control period.
+    """
+
+    name: str = ""
+
+    def __init__(self, robot: Robot, disturbance: Disturbance | None, substeps: int) -> None:
+        self.robot = robot
+        self.disturbance = disturbance
+        self.substeps = int(substeps)
+
+    @abstractmethod
+    def advance(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        dt: float,
+        lock: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The state at t + dt from (q, v) at t under the held torque ``tau`` (new arrays).
+
+        ``lock``: a boolean mask of the joints held still (their velocity is 0
+        on entry and stays 0), or None.
+        """
+
+    def close(self) -> None:
+        """Release what the engine holds (nothing for Pinocchio)."""
+        return None
+
+
+class PinocchioEngine(Engine):
+    """The plant on Pinocchio: H(q) q'' = tau + tau_d - F(v) - C(q, v) v - G(q) by ABA."""
+
+    name = "pinocchio"
+
+    def __init__(
+        self,
+        robot: Robot,
+        disturbance: Disturbance | None = None,
+        substeps: int = 1,
+        integrator: Integrator = "rk4",
+    ) -> None:
+        super().__init__(robot, disturbance, substeps)
+        if integrator not in INTEGRATORS:
+            raise GainError("integrator", integrator, "'rk4' or 'semi_implicit_euler'")
+        self.integrator = integrator
+        self._stepper = Stepper(integrator, robot.nv)
+        self._model = robot.model
+        self._data = robot.model.createData()
+
+    def advance(self, t, q, v, tau, dt, lock):
+        model, data = self._model, self._data
+        config = self.robot.configuration
+        friction = self.robot.friction if self.robot.has_friction else None
+        dist = self.disturbance
+
+        def accel(ts: float, qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
+            u = tau
+            if dist is not None:
+                u = u + dist(ts, qq, vv)
+            if friction is not None:
+                u = u - friction(vv)
+            if lock is None:
+                return pin.aba(model, data, config(qq), vv, u)
+            return _locked_accel(model, data, config(qq), vv, u, lock)
+
+        h = dt / self.substeps
+        ts = t
+        for _ in range(self.substeps):
+            q, v = self._stepper.step(accel, ts, q, v, h)
+            ts += h
+        return q, v
+
+
+def _locked_accel(
+    model: pin.Model,
+    data: pin.Data,
+    q: np.ndarray,
+    v: np.ndarray,
+    tau: np.ndarray,
+    lock: np.ndarray,
+) -> np.ndarray:
+    """Accelerations with the joints in ``lock`` held (zero acceleration)."""
+    H = pin.crba(model, data, q)
+    b = pin.nonLinearEffects(model, data, q, v)
+    free = ~lock
+    a = np.zeros_like(v)
+    if free.any():
+        a[free] = np.linalg.solve(H[np.ix_(free, free)], (tau - b)[free])
+    return a
