@@ -123,6 +123,43 @@ def bench_simulate() -> dict:
     }
 
 
+# ------------------------------------------------------------------ 2b. plant stages
+def bench_stages() -> dict:
+    """Per-step cost of each realistic-plant stage, as a ratio to the ideal loop (same run)."""
+    from ftc_pin.plant import Actuators, Sensors, franka_like
+
+    robot = load_robot("panda")
+    dt = 1e-3
+    fr = franka_like()
+    ref = Sinusoid(amplitude=0.1, frequency=0.5, offset=[0, -0.3, 0, -2.0, 0, 1.8, 0.8], n=7)
+    steps = 3000
+    variants = {
+        "ideal": {},
+        "actuators (franka-like)": {"actuators": fr.actuators},
+        "sensors (franka-like)": {"sensors": fr.sensors},
+        "actuators + sensors": {"actuators": fr.actuators, "sensors": fr.sensors},
+        "ideal stages given explicitly": {"actuators": Actuators(), "sensors": Sensors()},
+    }
+    ctrl = AdaptiveDSMC(
+        robot,
+        DSMCGains.panda_1khz(),
+        dt,
+        law="per_joint",
+        boundary_layer="auto",
+        clip_to_effort=True,
+    )
+    q0 = ref.evaluate(0.0)[0]
+    out = dict.fromkeys(variants, math.inf)
+    simulate(robot, ctrl, ref, duration=0.05, dt=dt, q0=q0, progress=False)  # warm-up
+    for _ in range(5):  # interleaved, so that a busy spell hits every variant alike
+        for name, kw in variants.items():
+            t0 = time.perf_counter()
+            simulate(robot, ctrl, ref, duration=steps * dt, dt=dt, q0=q0, progress=False, **kw)
+            out[name] = min(out[name], (time.perf_counter() - t0) / steps * 1e6)
+    base = out["ideal"]
+    return {"per_step_us": out, "ratio_to_ideal": {k: v / base for k, v in out.items()}}
+
+
 # ------------------------------------------------------------------ 3. hand-written
 P = (2.9, 0.76, 0.87, 3.04, 0.87)
 
@@ -350,6 +387,7 @@ def main() -> int:
     results["controller"] = [bench_controller("two_link", 9.8), bench_controller("panda", None)]
     results["simulate"] = bench_simulate()
     results["paper_case"] = bench_paper_case(20.0)
+    results["stages"] = bench_stages()
     results["campaign"] = bench_campaign()
     if not args.quick:
         results["reproduce"] = bench_reproduce()
@@ -406,6 +444,17 @@ def main() -> int:
             "",
         )
     )
+    st = results["stages"]
+    for k, us in st["per_step_us"].items():
+        rows.append(
+            (
+                f"simulate Panda 1 kHz per-joint DSMC, {k}",
+                f"{us:.1f} us/step",
+                "ideal loop, same run",
+                f"{st['ratio_to_ideal'][k]:.2f}x",
+                "",
+            )
+        )
     for k, v in results["campaign"].items():
         rows.append(
             (
