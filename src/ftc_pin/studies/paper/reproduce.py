@@ -367,6 +367,8 @@ def reproduce(
         files += write_figures(rep, out)
     rep.wall_time = time.perf_counter() - t_start
     (out / "table1.md").write_text(
+        f"Law backend: {rep.backend} (the law's one implementation; numba and plain Python "
+        "give identical results)\n\n"
         "## Table 1\n\n"
         + rep.table1_markdown()
         + "\n## Tracking quality\n\n"
@@ -452,5 +454,6 @@ def summary_text(rep: Reproduction) -> str:
         met = rep.all_claims_met(label)
         verdict = "all Table 1 claims met" if met else "Table 1 claims NOT met"
         lines.append(f"{label} gains: {verdict}")
+    lines.append(f"law backend: {rep.backend}")
     lines.append(f"wrote {len(rep.files)} files; wall time {rep.wall_time:.1f} s")
     return "\n".join(lines)
