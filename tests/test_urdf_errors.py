@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 import warnings
 
@@ -203,3 +204,246 @@ def test_joint_index_errors(two_link):
         two_link.joint_index("joint3")
     with pytest.raises(JointNotFoundError, match=r"index must be in \[0, 2\)"):
         two_link.joint_index(2)
+
+
+# --------------------------------------------------------------------------- numbers
+TWO = """<?xml version="1.0"?>
+<robot name="two">
+  <link name="base"/>
+  <joint name="j1" type="revolute">
+    <origin xyz="{jxyz}" rpy="{jrpy}"/>
+    <parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>
+    <limit lower="{lower}" upper="{upper}" effort="10" velocity="2"/>
+    <dynamics damping="{damping}" friction="{friction}"/>
+  </joint>
+  <link name="l1">
+    <inertial><origin xyz="{ixyz}" rpy="{irpy}"/><mass value="{mass}"/>
+      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
+  </link>
+  <joint name="j2" type="revolute">
+    <origin xyz="1 0 0"/><parent link="l1"/><child link="l2"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="10" velocity="2"/>
+  </joint>
+  <link name="l2">{l2}</link>
+</robot>
+"""
+L2 = (
+    '<inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+    '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>'
+)
+TWO_DEFAULTS = dict(
+    jxyz="0 0 0",
+    jrpy="0 0 0",
+    lower="-1",
+    upper="1",
+    damping="0",
+    friction="0",
+    ixyz="0.5 0 0",
+    irpy="0 0 0",
+    mass="1",
+    ixx="0.1",
+    l2=L2,
+)
+
+
+def two(tmp_path, **kw):
+    return write(tmp_path, TWO.format(**{**TWO_DEFAULTS, **kw}), "two.urdf")
+
+
+def test_two_link_template_is_valid(tmp_path):
+    r = load_robot(two(tmp_path))
+    assert r.nv == 2
+    assert sum(i.mass for i in r.model.inertias) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "line", "element"),
+    [
+        ("ixyz", "nan 0 0", 11, "link 'l1' <inertial> <origin>: attribute xyz"),
+        ("ixyz", "0.5 inf 0", 11, "link 'l1' <inertial> <origin>: attribute xyz"),
+        ("ixyz", "a b c", 11, "link 'l1' <inertial> <origin>: attribute xyz"),
+        ("ixyz", "0 0", 11, "link 'l1' <inertial> <origin>: attribute xyz"),
+        ("irpy", "0 nan 0", 11, "link 'l1' <inertial> <origin>: attribute rpy"),
+        ("jxyz", "nan 0 0", 5, "joint 'j1' <origin>: attribute xyz"),
+        ("jxyz", "garbage", 5, "joint 'j1' <origin>: attribute xyz"),
+        ("jrpy", "0 -inf 0", 5, "joint 'j1' <origin>: attribute rpy"),
+        ("lower", "abc", 7, "joint 'j1' <limit>: attribute lower"),
+        ("lower", "nan", 7, "joint 'j1' <limit>: attribute lower"),
+        ("upper", "inf", 7, "joint 'j1' <limit>: attribute upper"),
+        ("damping", "abc", 8, "joint 'j1' <dynamics>: attribute damping"),
+        ("friction", "nan", 8, "joint 'j1' <dynamics>: attribute friction"),
+        ("mass", "nan", 11, "link 'l1' <inertial> <mass>: attribute value"),
+        ("mass", "heavy", 11, "link 'l1' <inertial> <mass>: attribute value"),
+        ("ixx", "nan", 12, "link 'l1' <inertial> <inertia>: attribute ixx"),
+        ("ixx", "1e400", 12, "link 'l1' <inertial> <inertia>: attribute ixx"),
+    ],
+)
+def test_non_finite_or_non_numeric_values_name_file_line_element(
+    tmp_path, field, value, line, element
+):
+    p = two(tmp_path, **{field: value})
+    with pytest.raises(UrdfError, match="expected .*finite number") as exc:
+        load_robot(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}:{line}: {element}"), msg
+    assert exc.value.line == line
+
+
+def test_nan_in_inertial_origin_no_longer_deletes_the_mass(tmp_path):
+    # Pinocchio drops a link's mass when its <inertial><origin> holds NaN; refused instead
+    with pytest.raises(UrdfError, match=r"two\.urdf:11: link 'l1' <inertial> <origin>"):
+        load_robot(two(tmp_path, ixyz="0.5 nan 0"))
+
+
+def test_visual_origin_and_mesh_scale_are_checked(tmp_path):
+    vis = '<visual><origin xyz="nan 0 0"/><geometry><box size="1 1 1"/></geometry></visual>'
+    with pytest.raises(UrdfError, match=r"link 'l2' <visual> <origin>: attribute xyz='nan"):
+        load_robot(two(tmp_path, l2=L2 + vis))
+    vis = '<visual><geometry><mesh filename="a.stl" scale="big"/></geometry></visual>'
+    with pytest.raises(UrdfError, match=r"link 'l2' <visual> <mesh>: attribute scale='big'"):
+        load_robot(two(tmp_path, l2=L2 + vis))
+
+
+def test_absent_lower_upper_are_explained(tmp_path):
+    p = two(tmp_path).read_text().replace('lower="-1" upper="1" effort="10"', 'effort="10"', 1)
+    with pytest.raises(UrdfError, match=r"lower and upper absent, which URDF reads as 0"):
+        load_robot(write(tmp_path, p))
+
+
+# ------------------------------------------------------------------ mass matrix
+ZERO_INERTIA = '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>'
+
+
+@pytest.mark.parametrize(
+    ("l2", "why"),
+    [
+        ("", r"the links it moves \('l2'\) carry no mass"),
+        (f'<inertial><mass value="0"/>{ZERO_INERTIA}</inertial>', "carry no mass"),
+        (
+            f'<inertial><mass value="1e-9"/>{ZERO_INERTIA}</inertial>',
+            r"carry no inertia about its axis",
+        ),
+        (
+            '<inertial><mass value="1"/>'
+            '<inertia ixx="0.1" ixy="0" ixz="0" iyy="0" iyz="0" izz="0.1"/></inertial>',
+            r"carry no inertia about its axis",
+        ),
+    ],
+    ids=["no-inertial", "mass-0", "dummy-1e-9", "rod-on-axis"],
+)
+def test_singular_mass_matrix_names_the_joint(tmp_path, l2, why):
+    p = two(tmp_path, l2=l2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the point-mass/rod warnings come first
+        with pytest.raises(UrdfError, match=why) as exc:
+            load_robot(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}:14: joint 'j2': the mass matrix H(q) is singular"), msg
+    assert "locked_joints=" in msg and exc.value.element == "joint 'j2'"
+
+
+def test_massless_leaf_welded_to_a_massive_link_is_fine(tmp_path):
+    tip = (
+        '<joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/></joint>'
+        f'<link name="tip"><inertial><mass value="1e-9"/>{ZERO_INERTIA}</inertial></link>'
+    )
+    text = two(tmp_path).read_text().replace("</robot>", tip + "</robot>")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = load_robot(write(tmp_path, text))
+    assert r.nv == 2
+
+
+def test_locking_the_only_massive_joint_can_leave_h_singular(tmp_path):
+    # j2 carries l2 (1 kg); locking j1 keeps j2, fine. A massless l2 is refused either way.
+    p = two(tmp_path, l2="")
+    with pytest.raises(UrdfError, match="joint 'j2'.*singular"):
+        load_robot(p, locked_joints=["j1"])
+
+
+# --------------------------------------------------------------------- inertias
+def test_point_mass_on_a_moving_link_warns_with_file_and_line(tmp_path):
+    l2 = f'<inertial><origin xyz="0.5 0 0"/><mass value="1"/>{ZERO_INERTIA}</inertial>'
+    p = two(tmp_path, l2=l2)
+    where = re.escape(f"{p}:18: link 'l2' <inertial> <inertia>: a point mass")
+    with pytest.warns(UserWarning, match=where):
+        r = load_robot(p)
+    assert np.linalg.eigvalsh(r.mass_matrix(np.zeros(2))).min() > 0
+
+
+def test_zero_mass_with_inertia_warns(tmp_path):
+    l2 = (
+        '<inertial><mass value="0"/>'
+        '<inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>'
+    )
+    with pytest.warns(UserWarning, match=r"two\.urdf:18: link 'l2'.*but zero mass"):
+        load_robot(two(tmp_path, l2=l2))
+
+
+def test_impossible_inertia_on_a_welded_link_is_still_refused(tmp_path):
+    tip = (
+        '<joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/></joint>'
+        '<link name="tip"><inertial><mass value="0.1"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="1"/></inertial></link>'
+    )
+    text = two(tmp_path).read_text().replace("</robot>", tip + "</robot>")
+    with pytest.raises(UrdfError, match=r"link 'tip' <inertial> <inertia>.*triangle inequality"):
+        load_robot(write(tmp_path, text))
+
+
+def test_impossible_inertia_on_the_fixed_base_only_warns(tmp_path):
+    # the root link never moves in a fixed-base model (b1, go1 ship a 1e-6 kg dummy base)
+    base = (
+        '<link name="base"><inertial><mass value="1e-6"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="3e-6"/></inertial></link>'
+    )
+    text = two(tmp_path).read_text().replace('<link name="base"/>', base)
+    with pytest.warns(UserWarning, match=r"link 'base'.*triangle inequality.*fixed base"):
+        assert load_robot(write(tmp_path, text)).nv == 2
+
+
+def test_negative_mass_still_refused_on_a_moving_link(tmp_path):
+    with pytest.raises(UrdfError, match=r"two\.urdf:11: link 'l1' <inertial> <mass>: mass is -2"):
+        load_robot(two(tmp_path, mass="-2"))
+
+
+def test_joint_loop_is_refused(tmp_path):
+    loop = (
+        '<link name="a"/><link name="b"/>'
+        '<joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
+        '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint>'
+    )
+    text = two(tmp_path).read_text().replace("</robot>", loop + "</robot>")
+    with pytest.raises(UrdfError, match="form a loop"):
+        load_robot(write(tmp_path, text))
+
+
+def _erd(rel):
+    from ftc_pin.robot.loading import example_robot_data_dir
+
+    return example_robot_data_dir() / "example-robot-data" / "robots" / rel
+
+
+def test_so101_with_a_dummy_gripper_frame_loads():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = load_robot(_erd("so_arm_description/urdf/so101.urdf"))
+    assert r.nv == 6
+    assert np.linalg.eigvalsh(r.mass_matrix(np.zeros(6))).min() > 0
+
+
+def test_baxter_loads_with_its_mimic_fingers_locked():
+    p = _erd("baxter_description/urdf/baxter.urdf")
+    with pytest.raises(UnsupportedJointError, match=r"l_gripper_r_finger_joint.*r_gripper_r"):
+        load_robot(p)  # the message lists every mimic joint to lock
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = load_robot(p, locked_joints=["l_gripper_r_finger_joint", "r_gripper_r_finger_joint"])
+    assert r.nv == 17
+    q = np.zeros(r.nv)
+    np.testing.assert_allclose(r.forward_dynamics(q, q, r.rnea(q, q, np.ones(r.nv))), 1.0)
+
+
+def test_real_triangle_violation_in_example_robot_data_is_refused():
+    with pytest.raises(UrdfError, match=r"allegro_left_hand\.urdf:\d+: link .*triangle"):
+        load_robot(_erd("allegro_hand_description/urdf/allegro_left_hand.urdf"))

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = [
+    "ArgumentError",
     "CampaignError",
     "DimensionError",
     "DivergenceError",
@@ -105,14 +106,31 @@ class NonFiniteError(FtcPinError, ValueError):
         super().__init__(f"{name} is not finite at {at}: {value!r}")
 
 
-class GainError(FtcPinError, ValueError):
-    """A controller gain outside its valid range."""
+class ArgumentError(FtcPinError, ValueError):
+    """An argument of the wrong type or outside its valid range.
+
+    Attributes:
+        name: the argument (``"gravity"``, ``"locked_joints['joint2']"``).
+        value: the value given.
+        expected: what a valid value looks like.
+    """
+
+    _prefix = ""
 
     def __init__(self, name: str, value: object, expected: str) -> None:
         self.name = name
         self.value = value
         self.expected = expected
-        super().__init__(f"gain {name} = {value!r} is invalid: expected {expected}")
+        shown = repr(value)
+        if len(shown) > 120:
+            shown = shown[:117] + "..."
+        super().__init__(f"{self._prefix}{name} = {shown} is invalid: expected {expected}")
+
+
+class GainError(ArgumentError):
+    """A controller gain (or another run parameter) outside its valid range."""
+
+    _prefix = "gain "
 
 
 class FaultError(FtcPinError, ValueError):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import DimensionError, JointNotFoundError, NonFiniteError
+from ..exceptions import ArgumentError, DimensionError, JointNotFoundError, NonFiniteError
 from .urdf_check import UrdfSummary
 
 __all__ = ["Robot"]
@@ -29,6 +29,23 @@ _CONTINUOUS_SHORTNAMES = (
     "JointModelRUBZ",
     "JointModelRevoluteUnboundedUnaligned",
 )
+
+
+def _real_array(name: str, x: object, expected: str) -> np.ndarray:
+    """``x`` as a float array; refuse strings, bools, complex numbers, ``None`` and objects."""
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError):  # ragged nesting
+        raise ArgumentError(name, x, expected) from None
+    if raw.dtype.kind in "iuf":
+        return raw.astype(float)
+    if raw.dtype.kind == "O":  # e.g. Fraction or Decimal convert; None does not
+        try:
+            if not any(isinstance(v, (bool, np.bool_, str, bytes)) for v in raw.flat):
+                return np.array([float(v) for v in raw.flat], dtype=float).reshape(raw.shape)
+        except (TypeError, ValueError):
+            pass
+    raise ArgumentError(name, x, expected)
 
 
 class Robot:
@@ -73,6 +90,7 @@ class Robot:
         self.package_dirs = tuple(package_dirs)
         self._summary = summary
         self._lock_positions: dict[str, float] = {}
+        self._mesh_paths: dict[str, Path | None] | None = None
         joints = list(model.joints)[1:]
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         self.nq = int(model.nq)
@@ -135,9 +153,11 @@ class Robot:
         """Index (into a joint vector) of a joint given by name or index.
 
         Raises:
-            JointNotFoundError: no such joint; the message lists the valid names.
+            JointNotFoundError: no such joint, or neither a name (``str``) nor
+                an index (``int``; a ``bool`` is refused); the message lists
+                the valid names.
         """
-        if isinstance(joint, (int, np.integer)) and not isinstance(joint, bool):
+        if isinstance(joint, (int, np.integer)) and not isinstance(joint, (bool, np.bool_)):
             if 0 <= int(joint) < self.nv:
                 return int(joint)
             raise JointNotFoundError(joint, self.joint_names, f"index must be in [0, {self.nv})")
@@ -146,17 +166,88 @@ class Robot:
                 return self.joint_names.index(joint)
             except ValueError:
                 raise JointNotFoundError(joint, self.joint_names, f"robot {self.name!r}") from None
-        raise JointNotFoundError(joint, self.joint_names, "expected a joint name or index")
+        raise JointNotFoundError(
+            joint,
+            self.joint_names,
+            f"got a {type(joint).__name__}; expected a joint name (str) or an index (int) "
+            f"in [0, {self.nv})",
+        )
 
     def check_vector(self, name: str, x: object) -> np.ndarray:
-        """Return ``x`` as a float vector of size ``nv``; raise on a bad size or NaN."""
-        arr = np.asarray(x, dtype=float)
+        """Return ``x`` as a float vector of size ``nv``; raise on a bad type, size or NaN.
+
+        Raises:
+            ArgumentError: ``x`` is not made of real numbers (strings, bools,
+                complex numbers, ``None``, objects).
+            DimensionError: ``x`` does not have one entry per joint.
+            NonFiniteError: an entry is NaN or infinite (the message names the joint).
+        """
+        expected = (
+            f"a vector of {self.nv} real numbers, one per joint ({', '.join(self.joint_names)})"
+        )
+        if isinstance(x, np.ndarray) and x.dtype.kind == "f":  # the fast, common case
+            arr = np.asarray(x, dtype=float)
+        else:
+            arr = _real_array(name, x, expected)
         if arr.shape != (self.nv,):
             raise DimensionError(name, arr.shape, (self.nv,))
         if not np.all(np.isfinite(arr)):
             i = int(np.flatnonzero(~np.isfinite(arr))[0])
             raise NonFiniteError(name, i, float(arr[i]), self.joint_names[i])
         return arr
+
+    def check_within_limits(self, name: str, q: object) -> list[str]:
+        """Messages for the joints of ``q`` outside their position limits (empty when none).
+
+        Continuous joints have no limits. ``q`` is checked with
+        :meth:`check_vector` first (so a bad size or NaN raises).
+
+        Example:
+            ``robot.check_within_limits("q0", np.zeros(7))`` on the Panda gives
+            ``["q0[3] = 0 is outside the range [-3.0718, -0.0698] of joint 'panda_joint4'
+            (by 0.0698)"]``.
+        """
+        arr = self.check_vector(name, q)
+        out = []
+        for i in np.flatnonzero(
+            (arr < self.lower_position_limit) | (arr > self.upper_position_limit)
+        ):
+            lo, hi = self.lower_position_limit[i], self.upper_position_limit[i]
+            by = lo - arr[i] if arr[i] < lo else arr[i] - hi
+            out.append(
+                f"{name}[{i}] = {arr[i]:.6g} is outside the range [{lo:.6g}, {hi:.6g}] "
+                f"of joint {self.joint_names[i]!r} (by {by:.3g})"
+            )
+        return out
+
+    def limit_violation(self, q: object) -> np.ndarray:
+        """Per joint, the largest excursion beyond the position limits [rad or m]; 0 inside.
+
+        The plant does not enforce joint position limits (no hard stop is
+        modelled); this measures how far a trajectory went past them.
+
+        Args:
+            q: one configuration (size ``nv``) or a trajectory (shape ``(T, nv)``).
+
+        Returns:
+            An array of size ``nv``: ``max_t max(lower - q_t, q_t - upper, 0)``.
+            Continuous joints give 0; a NaN in a joint's column gives NaN.
+
+        Raises:
+            DimensionError: the last axis of ``q`` is not ``nv`` long.
+        """
+        arr = np.asarray(q, dtype=float)
+        if arr.ndim == 1:
+            arr = arr[None, :]
+        if arr.ndim != 2 or arr.shape[1] != self.nv:
+            raise DimensionError("q", np.shape(q), ("T", self.nv))
+        if arr.shape[0] == 0:
+            return np.zeros(self.nv)
+        below = self.lower_position_limit - arr
+        above = arr - self.upper_position_limit
+        excess = np.maximum(np.maximum(below, above), 0.0)
+        # np.max propagates NaN; continuous joints (+-inf limits) give -inf -> 0
+        return np.max(excess, axis=0)
 
     def configuration(self, q: np.ndarray) -> np.ndarray:
         """Pinocchio configuration (size ``nq``) for joint coordinates ``q`` (size ``nv``).
@@ -232,14 +323,18 @@ class Robot:
         """Load the ``"visual"`` or ``"collision"`` geometry on demand, for a viewer.
 
         The geometry is attached to this robot's (reduced) model: locked joints
-        are frozen at the positions they were locked at.
+        are frozen at the positions they were locked at. Meshes are found as
+        :mod:`ftc_pin.robot.meshes` describes; a geometry whose mesh file cannot
+        be found is left out (that link is not shown), as the load-time
+        warning said.
         """
         gtype = {"visual": pin.GeometryType.VISUAL, "collision": pin.GeometryType.COLLISION}
         if kind not in gtype:
-            raise ValueError(f"kind = {kind!r}: expected 'visual' or 'collision'")
-        full = pin.buildModelFromUrdf(str(self.urdf_path))
-        geom = pin.buildGeomFromUrdf(
-            full, str(self.urdf_path), gtype[kind], package_dirs=list(self.package_dirs)
+            raise ArgumentError("kind", kind, "'visual' or 'collision'")
+        xml = self._geometry_xml(kind)
+        full = pin.buildModelFromXML(xml)
+        geom = pin.buildGeomFromUrdfString(
+            full, xml, gtype[kind], package_dirs=list(self.package_dirs)
         )
         if full.nv == self.nv:
             return geom
@@ -258,3 +353,27 @@ class Robot:
             locked.append(jid)
         _, reduced_geom = pin.buildReducedModel(full, geom, locked, q_ref)
         return reduced_geom
+
+    def _geometry_xml(self, kind: str) -> str:
+        """The URDF text with every mesh as an absolute file, and missing meshes left out."""
+        from lxml import etree
+
+        from .meshes import MeshResolver
+        from .urdf_check import check_urdf
+
+        summary = self._summary if self._summary is not None else check_urdf(self.urdf_path)
+        if self._mesh_paths is None:
+            self._mesh_paths = MeshResolver(self.urdf_path, self.package_dirs).resolve_all(
+                summary.mesh_files
+            )
+        parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
+        root = etree.fromstring(summary.xml.encode(), parser)
+        for link in root.findall("link"):
+            for el in link.findall(kind):
+                for mesh in el.iter("mesh"):
+                    found = self._mesh_paths.get(mesh.get("filename", ""))
+                    if found is None:
+                        link.remove(el)
+                        break
+                    mesh.set("filename", str(found))
+        return etree.tostring(root, encoding="unicode")

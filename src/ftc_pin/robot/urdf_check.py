@@ -11,8 +11,8 @@ element and what was expected.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,13 @@ from lxml import etree
 
 from ..exceptions import UnsupportedJointError, UrdfError
 
-__all__ = ["MAX_URDF_BYTES", "SUPPORTED_JOINT_TYPES", "UrdfSummary", "check_urdf"]
+__all__ = [
+    "MAX_URDF_BYTES",
+    "SUPPORTED_JOINT_TYPES",
+    "UrdfSummary",
+    "UrdfWarning",
+    "check_urdf",
+]
 
 #: Largest URDF file accepted [bytes]. Real arm descriptions are well under 1 MB.
 MAX_URDF_BYTES = 20 * 1024 * 1024
@@ -29,6 +35,13 @@ MAX_URDF_BYTES = 20 * 1024 * 1024
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 _LIMITED_TYPES = ("revolute", "prismatic")
+
+#: Relative tolerance on principal moments (URDFs print inertias with ~6 digits).
+_INERTIA_RTOL = 1e-6
+
+
+class UrdfWarning(UserWarning):
+    """A URDF that loads but holds something suspicious; the message names file and line."""
 
 
 @dataclass(frozen=True)
@@ -42,6 +55,8 @@ class UrdfSummary:
             in file order.
         mesh_files: every ``<mesh filename>`` referenced, as written.
         xml: the URDF text (parsed once, handed to Pinocchio as a string).
+        joint_lines: line of every ``<joint>`` element, by joint name.
+        link_lines: line of every ``<link>`` element, by link name.
     """
 
     path: Path
@@ -49,6 +64,8 @@ class UrdfSummary:
     movable_joints: tuple[str, ...]
     mesh_files: tuple[str, ...]
     xml: str
+    joint_lines: Mapping[str, int] = field(default_factory=dict)
+    link_lines: Mapping[str, int] = field(default_factory=dict)
 
 
 def _parser() -> etree.XMLParser:
@@ -63,42 +80,107 @@ def _parser() -> etree.XMLParser:
     )
 
 
-def _floats(path: Path, el: etree._Element, attr: str, n: int, what: str) -> np.ndarray:
+def _floats(
+    path: Path,
+    el: etree._Element,
+    attr: str,
+    n: int,
+    what: str,
+    default: np.ndarray | None = None,
+) -> np.ndarray:
+    """``n`` finite numbers from ``el.get(attr)``; ``default`` when the attribute is absent."""
     raw = el.get(attr)
     if raw is None:
+        if default is not None:
+            return default
         raise UrdfError(path, f"missing attribute {attr!r}", element=what, line=el.sourceline)
     try:
         vals = np.array([float(x) for x in raw.split()], dtype=float)
     except ValueError:
         raise UrdfError(
-            path, f"attribute {attr}={raw!r} is not {n} number(s)", element=what, line=el.sourceline
+            path,
+            f"attribute {attr}={raw!r} is not {n} number(s); expected {n} finite number(s)",
+            element=what,
+            line=el.sourceline,
         ) from None
     if vals.size != n or not np.all(np.isfinite(vals)):
         raise UrdfError(
             path,
-            f"attribute {attr}={raw!r} must be {n} finite number(s)",
+            f"attribute {attr}={raw!r}: expected {n} finite number(s)",
             element=what,
             line=el.sourceline,
         )
     return vals
 
 
-def _check_inertial(path: Path, link: etree._Element, name: str) -> None:
+_ZERO3 = np.zeros(3)
+
+
+def _check_origins(path: Path, parent: etree._Element, what: str) -> None:
+    """Every direct ``<origin xyz rpy>`` child of ``parent`` holds finite numbers."""
+    for origin in parent.findall("origin"):
+        _floats(path, origin, "xyz", 3, what + " <origin>", _ZERO3)
+        _floats(path, origin, "rpy", 3, what + " <origin>", _ZERO3)
+
+
+def _check_geometry(path: Path, link: etree._Element, name: str) -> None:
+    """Origins and mesh scales of ``<visual>`` and ``<collision>`` are finite."""
+    for tag in ("visual", "collision"):
+        for el in link.findall(tag):
+            what = f"link {name!r} <{tag}>"
+            _check_origins(path, el, what)
+            for mesh in el.iter("mesh"):
+                _floats(path, mesh, "scale", 3, what + " <mesh>", np.ones(3))
+
+
+def _warn(path: Path, line: int | None, element: str, message: str) -> None:
+    where = str(path) if line is None else f"{path}:{line}"
+    warnings.warn(f"{where}: {element}: {message}", UrdfWarning, stacklevel=4)
+
+
+def _check_inertial(
+    path: Path, link: etree._Element, name: str, moving: bool, grounded: bool
+) -> None:
+    """Refuse what no body can have; warn about a degenerate inertia on a moving link.
+
+    Physically valid: mass >= 0, and a positive semi-definite inertia whose
+    principal moments satisfy the triangle inequality (a point mass and a thin
+    rod are limits of real bodies). A link welded by a fixed (or locked) joint
+    is merged into its parent body, so its own degenerate inertia is silent;
+    whether the whole model can be simulated is checked on the mass matrix at
+    load time. A link welded to the fixed base (``grounded``) never enters the
+    dynamics: a physically impossible inertia there is a warning, not an error.
+
+    Args:
+        moving: the link is the child of a movable (not locked) joint.
+        grounded: the link is the root or welded to it by fixed (or locked) joints.
+    """
     inertial = link.find("inertial")
     if inertial is None:
         return
     what = f"link {name!r} <inertial>"
+    _check_origins(path, inertial, what)
     mass_el = inertial.find("mass")
     if mass_el is None:
         raise UrdfError(path, "has no <mass>", element=what, line=inertial.sourceline)
     (mass,) = _floats(path, mass_el, "value", 1, what + " <mass>")
-    if mass < 0.0:
-        raise UrdfError(
+
+    def impossible(problem: str, element: str, line: int) -> None:
+        if not grounded:
+            raise UrdfError(path, problem, element=element, line=line)
+        _warn(
             path,
-            f"mass is {mass:g} kg; expected a mass >= 0",
-            element=what + " <mass>",
-            line=mass_el.sourceline,
+            line,
+            element,
+            f"{problem}; ignored, because this link is welded to the fixed base and "
+            "does not enter the dynamics",
         )
+
+    if mass < 0.0:
+        impossible(
+            f"mass is {mass:g} kg; expected a mass >= 0", what + " <mass>", mass_el.sourceline
+        )
+        return
     inertia_el = inertial.find("inertia")
     if inertia_el is None:
         if mass > 0.0:
@@ -117,37 +199,61 @@ def _check_inertial(path: Path, link: etree._Element, name: str) -> None:
             [vals["ixz"], vals["iyz"], vals["izz"]],
         ]
     )
-    if mass == 0.0 and not np.any(inertia):
+    iwhat = what + " <inertia>"
+    line = inertia_el.sourceline
+    if not np.any(inertia):
+        if mass > 0.0 and moving:
+            _warn(
+                path,
+                line,
+                iwhat,
+                f"a point mass ({mass:g} kg, zero inertia) on a moving link; accepted, "
+                "but check that the URDF means it",
+            )
         return
     eig = np.linalg.eigvalsh(inertia)
-    scale = max(float(np.max(np.abs(eig))), 1e-300)
-    if mass > 0.0 and eig[0] <= 0.0 or eig[0] < -1e-12 * scale:
-        raise UrdfError(
-            path,
-            f"inertia is not positive definite (eigenvalues {np.array2string(eig, precision=4)} "
-            "kg m^2); expected all eigenvalues > 0"
-            + (
-                " (a point mass needs a small positive inertia, e.g. 1e-9 on the diagonal)"
-                if not np.any(inertia)
-                else ""
-            ),
-            element=what + " <inertia>",
-            line=inertia_el.sourceline,
-        )
-    tol = 1e-9 * scale
+    scale = float(np.max(np.abs(eig)))
+    tol = _INERTIA_RTOL * scale
+    shown = np.array2string(eig, precision=4)
     a, b, c = eig
-    if a + b < c - tol:
-        raise UrdfError(
-            path,
+    if a < -tol:
+        impossible(
+            f"inertia is not positive semi-definite (principal moments {shown} kg m^2); "
+            "expected every principal moment >= 0",
+            iwhat,
+            line,
+        )
+    elif a + b < c - tol:
+        impossible(
             f"principal moments {a:.4g}, {b:.4g}, {c:.4g} kg m^2 violate the triangle "
-            "inequality (each moment must be at most the sum of the other two)",
-            element=what + " <inertia>",
-            line=inertia_el.sourceline,
+            "inequality; expected each moment to be at most the sum of the other two",
+            iwhat,
+            line,
+        )
+    elif mass == 0.0 and moving:
+        _warn(
+            path,
+            line,
+            iwhat,
+            f"rotational inertia (principal moments {shown} kg m^2) but zero mass; "
+            "accepted as a massless rotor, but no real body has it",
+        )
+    elif a <= tol and moving:
+        _warn(
+            path,
+            line,
+            iwhat,
+            f"singular inertia (principal moments {shown} kg m^2: a thin rod) on a "
+            "moving link; accepted, but check that the URDF means it",
         )
 
 
 def _check_joint(
-    path: Path, joint: etree._Element, links: set[str], locked: frozenset[str]
+    path: Path,
+    joint: etree._Element,
+    links: set[str],
+    locked: frozenset[str],
+    mimics: tuple[str, ...] = (),
 ) -> tuple[str, str]:
     name = joint.get("name")
     if not name:
@@ -166,7 +272,8 @@ def _check_joint(
         raise UnsupportedJointError(
             path,
             "<mimic> joints are not supported (each joint must be actuated on its own); "
-            "remove the <mimic> element or lock the joint with locked_joints=",
+            "remove the <mimic> element or lock the joint with locked_joints="
+            + repr([m for m in mimics if m not in locked] or [name]),
             element=what,
             line=joint.find("mimic").sourceline,
         )
@@ -181,8 +288,9 @@ def _check_joint(
                 element=what,
                 line=el.sourceline,
             )
+    _check_origins(path, joint, what)
+    limit = joint.find("limit")
     if jtype in _LIMITED_TYPES:
-        limit = joint.find("limit")
         if limit is None:
             raise UrdfError(
                 path,
@@ -200,15 +308,32 @@ def _check_joint(
                     element=what,
                     line=limit.sourceline,
                 )
-        lo = float(limit.get("lower", "0"))
-        hi = float(limit.get("upper", "0"))
+        (lo,) = _floats(path, limit, "lower", 1, what + " <limit>", np.zeros(1))
+        (hi,) = _floats(path, limit, "upper", 1, what + " <limit>", np.zeros(1))
         if not lo < hi:
+            absent = [a for a in ("lower", "upper") if limit.get(a) is None]
             raise UrdfError(
                 path,
-                f"<limit lower={lo:g} upper={hi:g}>: expected lower < upper",
+                f"<limit lower={lo:g} upper={hi:g}>: expected lower < upper"
+                + (
+                    f" ({' and '.join(absent)} absent, which URDF reads as 0; use type "
+                    "'continuous' for an unlimited revolute joint)"
+                    if absent
+                    else ""
+                ),
                 element=what,
                 line=limit.sourceline,
             )
+    elif limit is not None and jtype == "continuous":
+        for attr in ("effort", "velocity"):
+            (val,) = _floats(path, limit, attr, 1, what + " <limit>", np.zeros(1))
+            if val < 0.0:
+                raise UrdfError(
+                    path,
+                    f"<limit {attr}={val:g}>: expected a value >= 0 (0 means not given)",
+                    element=what,
+                    line=limit.sourceline,
+                )
     if jtype != "fixed":
         axis = joint.find("axis")
         if axis is not None:
@@ -281,6 +406,7 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
     robot_name = root.get("name") or path.stem
 
     links: set[str] = set()
+    link_lines: dict[str, int] = {}
     for link in root.findall("link"):
         name = link.get("name")
         if not name:
@@ -290,16 +416,21 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
                 path, "is defined twice", element=f"link {name!r}", line=link.sourceline
             )
         links.add(name)
+        link_lines[name] = link.sourceline
     if not links:
         raise UrdfError(path, "has no <link>; expected at least one", line=root.sourceline)
-    for link in root.findall("link"):
-        _check_inertial(path, link, link.get("name"))
 
+    locked = frozenset(locked)
     movable: list[str] = []
     seen: set[str] = set()
     children: dict[str, str] = {}
+    parents: dict[str, tuple[str, str]] = {}
+    joint_lines: dict[str, int] = {}
+    moving_links: set[str] = set()
+    mimics = tuple(j.get("name", "") for j in root.findall("joint") if j.find("mimic") is not None)
     for joint in root.findall("joint"):
-        name, jtype = _check_joint(path, joint, links, frozenset(locked))
+        name, jtype = _check_joint(path, joint, links, locked, mimics)
+        joint_lines.setdefault(name, joint.sourceline)
         if name in seen:
             raise UrdfError(
                 path, "is defined twice", element=f"joint {name!r}", line=joint.sourceline
@@ -315,8 +446,11 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
                 line=joint.sourceline,
             )
         children[child] = name
+        parents[child] = (name, joint.find("parent").get("link"))
         if jtype != "fixed":
             movable.append(name)
+            if name not in locked:
+                moving_links.add(child)
     roots = links - set(children)
     if len(roots) != 1:
         raise UrdfError(
@@ -328,37 +462,30 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
             path,
             "has no movable joint (revolute, continuous or prismatic); nothing to control",
         )
+    # every link reaches the root; links welded to it by fixed (or locked) joints are
+    # fixed to the world
+    grounded: set[str] = set()
+    for lname in sorted(links):
+        cur, seen_links, welded = lname, {lname}, True
+        while cur in parents:
+            welded = welded and cur not in moving_links
+            jname, cur = parents[cur]
+            if cur in seen_links:
+                raise UrdfError(
+                    path,
+                    f"the joints form a loop through link {cur!r}; a URDF must be a tree",
+                    element=f"joint {jname!r}",
+                    line=joint_lines.get(jname),
+                )
+            seen_links.add(cur)
+        if welded:
+            grounded.add(lname)
+    for link in root.findall("link"):
+        lname = link.get("name")
+        _check_inertial(path, link, lname, lname in moving_links, lname in grounded)
+        _check_geometry(path, link, lname)
     meshes = tuple(m.get("filename", "") for m in root.iter("mesh"))
     xml = etree.tostring(root, encoding="unicode")
-    return UrdfSummary(path, robot_name, tuple(movable), meshes, xml)
-
-
-def warn_missing_meshes(summary: UrdfSummary, package_dirs: list[str]) -> list[str]:
-    """Warn (once per file) about mesh files that cannot be found; return them.
-
-    Meshes matter only to a viewer: dynamics load without them.
-    """
-    missing = []
-    for fname in dict.fromkeys(summary.mesh_files):
-        if not _resolve_mesh(fname, summary.path.parent, package_dirs):
-            missing.append(fname)
-    if missing:
-        shown = ", ".join(missing[:3]) + (" ..." if len(missing) > 3 else "")
-        warnings.warn(
-            f"{summary.path}: {len(missing)} mesh file(s) not found ({shown}); "
-            "dynamics are unaffected, but a viewer will not show those links",
-            stacklevel=3,
-        )
-    return missing
-
-
-def _resolve_mesh(fname: str, base: Path, package_dirs: list[str]) -> bool:
-    if fname.startswith("package://"):
-        rel = fname[len("package://") :]
-        return any((Path(d) / rel).exists() for d in package_dirs) or any(
-            (Path(d) / rel.split("/", 1)[-1]).exists() for d in package_dirs
-        )
-    if fname.startswith("file://"):
-        fname = fname[len("file://") :]
-    p = Path(fname)
-    return (p if p.is_absolute() else base / p).exists()
+    return UrdfSummary(
+        path, robot_name, tuple(movable), meshes, xml, dict(joint_lines), dict(link_lines)
+    )
