@@ -229,6 +229,12 @@ def test_moving_average_width_one_or_less_is_an_exact_float_copy(width):
 
 # --------------------------------------------------------------------------- torque
 
+PERIOD_MESSAGE = "torque_reconvergence_time needs the period of a periodic reference"
+SHORT_MESSAGE = (
+    r"the run must last at least two reference periods after the start "
+    r"\(plus the smoothing window\)"
+)
+
 
 def periodic_torque(t, period, amplitude=10.0):
     return amplitude * np.sin(2.0 * math.pi * t / period)
@@ -324,7 +330,7 @@ def test_torque_measured_after_it_has_reconverged_is_zero():
 @pytest.mark.parametrize("period", [None, 0.0, -2.0, math.nan, math.inf])
 def test_torque_needs_a_positive_finite_period(period):
     t = grid(8.0)
-    with pytest.raises(FaultError, match="needs the period of a periodic reference"):
+    with pytest.raises(FaultError, match=f"^{PERIOD_MESSAGE}$"):
         m.torque_reconvergence_time(t, np.ones(t.size), period=period, start=0.0)
 
 
@@ -342,7 +348,7 @@ def test_torque_needs_two_periods_after_the_start_plus_the_window():
     tau = np.ones(ok_t.size)
     assert m.torque_reconvergence_time(ok_t, tau, period=period, start=0.0, smoothing=0.25) == 0
     short = ok_t[:-1]
-    with pytest.raises(FaultError, match="at least two reference periods after the start"):
+    with pytest.raises(FaultError, match=f"^{SHORT_MESSAGE}$"):
         m.torque_reconvergence_time(short, tau[:-1], period=period, start=0.0, smoothing=0.25)
 
 
@@ -353,7 +359,7 @@ def test_torque_needs_one_full_period_for_the_profile():
     t = np.arange(10) * dt  # 10 samples, window 2: end = 8 = one period
     tau = np.ones(t.size)
     assert m.torque_reconvergence_time(t, tau, period=period, start=-5.0, smoothing=0.25) == 0
-    with pytest.raises(FaultError, match="two reference periods"):
+    with pytest.raises(FaultError, match=f"^{SHORT_MESSAGE}$"):
         m.torque_reconvergence_time(t[:-1], tau[:-1], period=period, start=-5.0, smoothing=0.25)
 
 
@@ -554,7 +560,7 @@ def test_result_torque_reconvergence_without_start_or_period(robot):
         robot, t, z=np.zeros((t.size, 2)), z_dot=np.zeros((t.size, 2)), reference=flat
     )
     assert flat.period is None
-    with pytest.raises(FaultError, match="needs the period of a periodic reference"):
+    with pytest.raises(FaultError, match=f"^{PERIOD_MESSAGE}$"):
         res.torque_reconvergence_time(0, start=0.0)
     assert res.torque_reconvergence_time(0, start=0.0, period=2.0) == 0.0
 
