@@ -15,6 +15,7 @@ import pytest
 
 from ftc_pin import DimensionError, FtcPinError, JointNotFoundError, NonFiniteError, load_robot
 from ftc_pin.exceptions import ArgumentError
+from ftc_pin.robot import UrdfWarning
 from ftc_pin.robot.loading import example_robot_data_dir
 
 ROBOTS = example_robot_data_dir() / "example-robot-data" / "robots"
@@ -298,3 +299,11 @@ def test_preset_with_locks_round_trips_through_pickle():
     np.testing.assert_allclose(
         r2.gravity_torque(np.array([0.1])), r.gravity_torque(np.array([0.1]))
     )
+
+
+def test_warnings_point_at_the_callers_line():
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        load_robot("panda", locked_joints={"panda_joint4": -4.0}, allow_outside_limits=True)
+    assert len(rec) == 1 and rec[0].filename == __file__
+    assert issubclass(rec[0].category, UrdfWarning)

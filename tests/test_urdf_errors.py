@@ -447,3 +447,72 @@ def test_baxter_loads_with_its_mimic_fingers_locked():
 def test_real_triangle_violation_in_example_robot_data_is_refused():
     with pytest.raises(UrdfError, match=r"allegro_left_hand\.urdf:\d+: link .*triangle"):
         load_robot(_erd("allegro_hand_description/urdf/allegro_left_hand.urdf"))
+
+
+@pytest.mark.parametrize(
+    ("geometry", "match"),
+    [
+        ('<box size="a b c"/>', r"<box>: attribute size='a b c' is not 3 number"),
+        ('<box size="1 1"/>', r"<box>: attribute size='1 1': expected 3 finite"),
+        ("<box/>", r"<box>: missing attribute 'size'"),
+        ('<cylinder radius="abc" length="1"/>', r"<cylinder>: attribute radius='abc'"),
+        ('<cylinder radius="1"/>', r"<cylinder>: missing attribute 'length'"),
+        ('<sphere radius="nan"/>', r"<sphere>: attribute radius='nan'"),
+        ('<sphere radius="-1"/>', r"<sphere>: attribute radius='-1': expected sizes >= 0"),
+        ("<mesh/>", r"<mesh>: has no filename attribute"),
+        ("", r": <geometry> holds nothing; expected exactly one of <box>"),
+        ("<cone/>", r": <geometry> holds <cone>; expected exactly one of"),
+    ],
+)
+def test_visual_geometry_urdfdom_would_drop_is_refused(tmp_path, geometry, match):
+    # urdfdom drops such a visual with a C++ message on stderr and no line number
+    vis = f"<visual><geometry>{geometry}</geometry></visual>"
+    with pytest.raises(UrdfError, match=r"two\.urdf:18: link 'l2' <visual> ?" + match):
+        load_robot(two(tmp_path, l2=L2 + vis))
+
+
+def test_material_color_and_collision_geometry_are_checked(tmp_path):
+    vis = (
+        '<visual><geometry><box size="1 1 1"/></geometry>'
+        '<material name="m"><color rgba="red"/></material></visual>'
+    )
+    with pytest.raises(UrdfError, match=r"<visual> <material> <color>: attribute rgba='red'"):
+        load_robot(two(tmp_path, l2=L2 + vis))
+    col = '<collision><geometry><box size="x"/></geometry></collision>'
+    with pytest.raises(UrdfError, match=r"link 'l2' <collision> <box>: attribute size='x'"):
+        load_robot(two(tmp_path, l2=L2 + col))
+
+
+def test_capsule_warns_that_it_is_not_shown(tmp_path):
+    vis = '<visual><geometry><capsule radius="0.1" length="1"/></geometry></visual>'
+    with pytest.warns(UserWarning, match=r"two\.urdf:18: link 'l2' <visual>: <capsule> is not"):
+        r = load_robot(two(tmp_path, l2=L2 + vis))
+    assert r.visual_model().ngeoms == 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        ('<safety_controller soft_lower_limit="abc" k_velocity="1"/>', "soft_lower_limit='abc'"),
+        ('<safety_controller soft_lower_limit="-1"/>', "missing attribute 'k_velocity'"),
+        ('<calibration rising="abc"/>', "rising='abc'"),
+    ],
+)
+def test_joint_safety_and_calibration_numbers(tmp_path, extra, match):
+    # urdfdom rejects these; Pinocchio's message had neither line nor element
+    text = two(tmp_path).read_text().replace("</joint>", extra + "</joint>", 1)
+    with pytest.raises(UrdfError, match=r"robot\.urdf:9: joint 'j1' <\w+>: .*" + match):
+        load_robot(write(tmp_path, text))
+
+
+def test_mimic_numbers_on_a_locked_joint(tmp_path):
+    text = two(tmp_path).read_text()
+    text = text.replace("</joint>", '<mimic joint="j2" multiplier="abc"/></joint>', 1)
+    with pytest.raises(UrdfError, match=r"joint 'j1' <mimic>: attribute multiplier='abc'"):
+        load_robot(write(tmp_path, text), locked_joints=["j1"])
+
+
+def test_absurd_masses_give_a_non_finite_mass_matrix_error(tmp_path):
+    text = two(tmp_path).read_text().replace('<mass value="1"/>', '<mass value="1e300"/>')
+    with pytest.raises(UrdfError, match=r"the mass matrix H\(q\) is not finite.*too large"):
+        load_robot(write(tmp_path, text))

@@ -21,7 +21,7 @@ import pinocchio as pin
 from ..exceptions import ArgumentError, JointNotFoundError, UrdfError
 from .meshes import MeshResolver, warn_missing_meshes
 from .model import Robot
-from .urdf_check import UrdfSummary, UrdfWarning, check_urdf
+from .urdf_check import UrdfSummary, UrdfWarning, caller_stacklevel, check_urdf
 
 __all__ = ["BUNDLED_ROBOTS", "example_robot_data_dir", "load_robot"]
 
@@ -299,7 +299,7 @@ def _check_lock_limits(
     warnings.warn(
         f"{where}: joint {jname!r}: {msg}; locked there because allow_outside_limits=True",
         UrdfWarning,
-        stacklevel=3,
+        stacklevel=caller_stacklevel(),
     )
 
 
@@ -320,30 +320,48 @@ def _check_mass_matrix(robot: Robot, path: Path, summary: UrdfSummary) -> None:
     configs = [robot.neutral(), *(rng.uniform(lo, hi) for _ in range(3))]
     for q in configs:
         H = robot.mass_matrix(q)
-        if np.all(np.isfinite(H)):
-            w, vecs = np.linalg.eigh(H)
-            if w[0] > _H_RTOL * max(float(w[-1]), 0.0):
-                continue
-        else:  # pragma: no cover - the pre-check keeps H finite
-            w, vecs = np.full(robot.nv, np.nan), np.eye(robot.nv)
+        if not np.all(np.isfinite(H)):
+            raise _non_finite_h_error(robot, path, summary, q, H)
+        w, vecs = np.linalg.eigh(H)
+        if w[0] > _H_RTOL * max(float(w[-1]), 0.0):
+            continue
         raise _singular_h_error(robot, path, summary, q, H, w, vecs)
 
 
-def _singular_h_error(robot, path, summary, q, H, w, vecs) -> UrdfError:
+def _moved(robot: Robot, jname: str) -> tuple[str, float]:
+    """The links joint ``jname`` moves (after fixed joints are merged) and their mass."""
     model = robot.model
-    diag = np.diag(H)
-    tiny = _H_RTOL * max(float(np.nanmax(np.abs(diag))), 0.0)
-    flat = np.flatnonzero(~(diag > tiny))
-    # the last such joint is the deepest: its links are the ones to fix
-    i = int(flat[-1]) if flat.size else int(np.argmax(np.abs(vecs[:, 0])))
-    jname = robot.joint_names[i]
-    jid = model.getJointId(jname)
-    subtree = set(model.subtrees[jid])
+    subtree = set(model.subtrees[model.getJointId(jname)])
     mass = sum(model.inertias[k].mass for k in subtree)
     bodies = [
         f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint in subtree
     ]
-    moved = ", ".join(repr(b) for b in bodies) or "none"
+    return ", ".join(repr(b) for b in bodies) or "none", float(mass)
+
+
+def _non_finite_h_error(robot, path, summary, q, H) -> UrdfError:
+    i = int(np.flatnonzero(~np.all(np.isfinite(H), axis=1))[-1])
+    jname = robot.joint_names[i]
+    moved, mass = _moved(robot, jname)
+    qs = np.array2string(np.asarray(q), precision=3, separator=", ")
+    return UrdfError(
+        path,
+        f"the mass matrix H(q) is not finite at q = {qs}: the links it moves ({moved}, "
+        f"{mass:.3g} kg) have a mass or inertia too large to compute with; expected "
+        "masses [kg] and inertias [kg m^2] of a real arm",
+        element=f"joint {jname!r}",
+        line=summary.joint_lines.get(jname),
+    )
+
+
+def _singular_h_error(robot, path, summary, q, H, w, vecs) -> UrdfError:
+    diag = np.diag(H)
+    tiny = _H_RTOL * max(float(np.max(np.abs(diag))), 0.0)
+    flat = np.flatnonzero(~(diag > tiny))
+    # the last such joint is the deepest: its links are the ones to fix
+    i = int(flat[-1]) if flat.size else int(np.argmax(np.abs(vecs[:, 0])))
+    jname = robot.joint_names[i]
+    moved, mass = _moved(robot, jname)
     if flat.size and mass <= 0.0:
         reason = f"the links it moves ({moved}) carry no mass"
     elif flat.size:

@@ -26,6 +26,8 @@ import warnings
 from collections.abc import Iterable
 from pathlib import Path
 
+from .urdf_check import UrdfWarning, caller_stacklevel
+
 __all__ = ["MeshResolver", "warn_missing_meshes"]
 
 #: How many folders below a ``ROS_PACKAGE_PATH`` entry a package is looked for.
@@ -146,9 +148,7 @@ class MeshResolver:
         return [str(p) for p in dict.fromkeys([*self.user_dirs, *self.used_dirs])]
 
 
-def warn_missing_meshes(
-    path: Path, resolved: dict[str, Path | None], *, stacklevel: int = 3
-) -> list[str]:
+def warn_missing_meshes(path: Path, resolved: dict[str, Path | None]) -> list[str]:
     """Warn once, naming the count and the first files, about meshes not found; return them."""
     missing = [f for f, p in resolved.items() if p is None]
     if missing:
@@ -158,6 +158,7 @@ def warn_missing_meshes(
             "dynamics are unaffected, but a viewer will not show those links "
             "(searched: package_dirs=, ROS_PACKAGE_PATH, the folders above the URDF, "
             "example-robot-data)",
-            stacklevel=stacklevel,
+            UrdfWarning,
+            stacklevel=caller_stacklevel(),
         )
     return missing

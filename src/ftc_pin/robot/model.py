@@ -370,6 +370,9 @@ class Robot:
         root = etree.fromstring(summary.xml.encode(), parser)
         for link in root.findall("link"):
             for el in link.findall(kind):
+                if el.find("geometry/capsule") is not None:  # urdfdom cannot read it
+                    link.remove(el)
+                    continue
                 for mesh in el.iter("mesh"):
                     found = self._mesh_paths.get(mesh.get("filename", ""))
                     if found is None:

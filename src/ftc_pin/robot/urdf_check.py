@@ -10,6 +10,7 @@ element and what was expected.
 
 from __future__ import annotations
 
+import sys
 import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -123,19 +124,87 @@ def _check_origins(path: Path, parent: etree._Element, what: str) -> None:
         _floats(path, origin, "rpy", 3, what + " <origin>", _ZERO3)
 
 
+_SHAPES = {
+    "box": (("size", 3),),
+    "cylinder": (("radius", 1), ("length", 1)),
+    "sphere": (("radius", 1),),
+    "mesh": (),
+}
+
+
 def _check_geometry(path: Path, link: etree._Element, name: str) -> None:
-    """Origins and mesh scales of ``<visual>`` and ``<collision>`` are finite."""
+    """``<visual>`` and ``<collision>``: finite origins, one known shape with finite sizes.
+
+    urdfdom drops a visual it cannot parse (with a C++ message on stderr and
+    no line number); the pre-check refuses it instead.
+    """
     for tag in ("visual", "collision"):
         for el in link.findall(tag):
             what = f"link {name!r} <{tag}>"
             _check_origins(path, el, what)
-            for mesh in el.iter("mesh"):
-                _floats(path, mesh, "scale", 3, what + " <mesh>", np.ones(3))
+            geometry = el.find("geometry")
+            if geometry is None:
+                raise UrdfError(
+                    path, "has no <geometry>; expected one", element=what, line=el.sourceline
+                )
+            shapes = [c for c in geometry if isinstance(c.tag, str)]
+            if len(shapes) == 1 and shapes[0].tag == "capsule":
+                _warn(
+                    path,
+                    shapes[0].sourceline,
+                    what,
+                    "<capsule> is not read by Pinocchio's URDF parser; this geometry will "
+                    "not be shown (a <cylinder> with <collision_checking><capsule> is)",
+                )
+                continue
+            if len(shapes) != 1 or shapes[0].tag not in _SHAPES:
+                found = ", ".join(f"<{c.tag}>" for c in shapes) or "nothing"
+                raise UrdfError(
+                    path,
+                    f"<geometry> holds {found}; expected exactly one of "
+                    + ", ".join(f"<{k}>" for k in _SHAPES),
+                    element=what,
+                    line=geometry.sourceline,
+                )
+            shape = shapes[0]
+            swhat = f"{what} <{shape.tag}>"
+            for attr, n in _SHAPES[shape.tag]:
+                vals = _floats(path, shape, attr, n, swhat)
+                if np.any(vals < 0.0):
+                    raise UrdfError(
+                        path,
+                        f"attribute {attr}={shape.get(attr)!r}: expected sizes >= 0 [m]",
+                        element=swhat,
+                        line=shape.sourceline,
+                    )
+            if shape.tag == "mesh":
+                if not shape.get("filename"):
+                    raise UrdfError(
+                        path,
+                        "has no filename attribute; expected <mesh filename=...>",
+                        element=swhat,
+                        line=shape.sourceline,
+                    )
+                _floats(path, shape, "scale", 3, swhat, np.ones(3))
+            for color in el.iterfind("material/color"):
+                _floats(path, color, "rgba", 4, f"{what} <material> <color>")
+
+
+def caller_stacklevel() -> int:
+    """``stacklevel`` for :func:`warnings.warn` that points at the first caller outside
+    ``ftc_pin.robot`` (the user's ``load_robot`` line), however deep the warning is raised."""
+    here = str(Path(__file__).parent)
+    frame = sys._getframe(1)
+    level = 1
+    while frame is not None and frame.f_code.co_filename.startswith(here):
+        frame = frame.f_back
+        level += 1
+    return level
 
 
 def _warn(path: Path, line: int | None, element: str, message: str) -> None:
     where = str(path) if line is None else f"{path}:{line}"
-    warnings.warn(f"{where}: {element}: {message}", UrdfWarning, stacklevel=4)
+    warnings.warn(f"{where}: {element}: {message}", UrdfWarning, stacklevel=caller_stacklevel())
 
 
 def _check_inertial(
@@ -277,6 +346,26 @@ def _check_joint(
             element=what,
             line=joint.find("mimic").sourceline,
         )
+    mimic = joint.find("mimic")
+    if mimic is not None:
+        if not mimic.get("joint"):
+            raise UrdfError(
+                path,
+                "<mimic> has no joint attribute; expected <mimic joint=...>",
+                element=what,
+                line=mimic.sourceline,
+            )
+        for attr in ("multiplier", "offset"):
+            _floats(path, mimic, attr, 1, what + " <mimic>", np.zeros(1))
+    safety = joint.find("safety_controller")
+    if safety is not None:
+        _floats(path, safety, "k_velocity", 1, what + " <safety_controller>")
+        for attr in ("soft_lower_limit", "soft_upper_limit", "k_position"):
+            _floats(path, safety, attr, 1, what + " <safety_controller>", np.zeros(1))
+    calibration = joint.find("calibration")
+    if calibration is not None:
+        for attr in ("rising", "falling"):
+            _floats(path, calibration, attr, 1, what + " <calibration>", np.zeros(1))
     for tag in ("parent", "child"):
         el = joint.find(tag)
         if el is None or not el.get("link"):
