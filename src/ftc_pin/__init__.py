@@ -24,6 +24,8 @@ from .control.base import Controller
 from .control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
 from .control.dsmc import AdaptiveDSMC, DSMCOptions, FixedDSMC
 from .control.gains import DSMCGains
+from .control.pid import ComputedTorquePID, PIDGains
+from .control.supertwisting import STAGains, SuperTwistingSMC
 from .disturbances import Disturbance, FunctionDisturbance, SinusoidalVelocityDisturbance
 from .exceptions import (
     CampaignError,
@@ -62,6 +64,7 @@ __all__ = [
     "CTCGains",
     "CampaignError",
     "ComputedTorquePD",
+    "ComputedTorquePID",
     "Controller",
     "DSMCGains",
     "DSMCOptions",
@@ -80,10 +83,12 @@ __all__ = [
     "MinimumJerk",
     "MinimumJerkPath",
     "NonFiniteError",
+    "PIDGains",
     "Ramp",
     "Reference",
     "Robot",
     "SMCGains",
+    "STAGains",
     "Scenario",
     "Schedule",
     "SimulationResult",
@@ -92,6 +97,7 @@ __all__ = [
     "SlidingModeControl",
     "Step",
     "StuckActuator",
+    "SuperTwistingSMC",
     "UnsupportedJointError",
     "UrdfError",
     "__version__",

@@ -27,6 +27,7 @@ from ..exceptions import GainError
 from ..robot.model import Robot
 from .base import Controller
 from .gains import _positive
+from .workspace import design
 
 __all__ = ["CTCGains", "ComputedTorquePD", "SMCGains", "SlidingModeControl"]
 
@@ -87,16 +88,25 @@ class SMCGains:
 
     l: float | tuple[float, ...]
     k: float | tuple[float, ...]
-    phi: float = 0.0
+    phi: float | tuple[float, ...] = 0.0
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "l", _per_joint("l", self.l))
         object.__setattr__(self, "k", _per_joint("k", self.k))
-        phi = float(self.phi)
-        if not math.isfinite(phi) or phi < 0.0:
-            raise GainError("phi", self.phi, "a finite width >= 0 rad/s (0 = sgn)")
-        object.__setattr__(self, "phi", phi)
+        phis = self.phi if isinstance(self.phi, (tuple, list, np.ndarray)) else (self.phi,)
+        out = []
+        for x in phis:
+            try:
+                v = float(x)
+            except (TypeError, ValueError):
+                v = math.nan
+            if not math.isfinite(v) or v < 0.0:
+                raise GainError("phi", self.phi, "a finite width >= 0 rad/s (0 = sgn)")
+            out.append(v)
+        object.__setattr__(
+            self, "phi", out[0] if len(out) == 1 and np.ndim(self.phi) == 0 else tuple(out)
+        )
 
     @classmethod
     def two_link(cls) -> SMCGains:
@@ -170,6 +180,17 @@ class ComputedTorquePD(_ModelBased):
     def __repr__(self) -> str:
         return f"ComputedTorquePD(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
 
+    @classmethod
+    def for_robot(cls, robot: Robot, dt: float, **design_options: float) -> ComputedTorquePD:
+        """Critically damped PD at the bandwidth of :func:`~ftc_pin.control.workspace.design`.
+
+        kp_i = omega_i^2, kd_i = 2 omega_i; clipped to the effort limits where the URDF has them.
+        """
+        d = design(robot, dt, **design_options)
+        w = d.omega
+        gains = CTCGains(kp=tuple(map(float, w**2)), kd=tuple(map(float, 2 * w)), name="for_robot")
+        return cls(robot, gains, dt, clip_to_effort=_has_limits(robot))
+
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
         H, C, G, F = self._terms(q, v)
@@ -194,9 +215,27 @@ class SlidingModeControl(_ModelBased):
         self.gains = gains
         self._l = _vector("l", gains.l, self._n)
         self._k = _vector("k", gains.k, self._n)
+        self._phi = _vector("phi", gains.phi, self._n) if isinstance(gains.phi, tuple) else None
 
     def __repr__(self) -> str:
         return f"SlidingModeControl(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
+
+    @classmethod
+    def for_robot(cls, robot: Robot, dt: float, **design_options: float) -> SlidingModeControl:
+        """SMC with l_i = omega_i, k_i = the robust gain and a period-sized layer phi_i.
+
+        From :func:`~ftc_pin.control.workspace.design`: the layer phi_i = 2 dt m_i k_i
+        keeps one period of switching inside half the layer, so the discrete loop
+        does not chatter across it.
+        """
+        d = design(robot, dt, **design_options)
+        gains = SMCGains(
+            l=tuple(map(float, d.omega)),
+            k=tuple(map(float, d.robust)),
+            phi=tuple(map(float, d.layer)),
+            name="for_robot",
+        )
+        return cls(robot, gains, dt, clip_to_effort=_has_limits(robot))
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
@@ -204,9 +243,17 @@ class SlidingModeControl(_ModelBased):
         z = q - q_ref
         zd = v - v_ref
         S = zd + self._l * z
-        phi = self.gains.phi
-        s = np.sign(S) if phi == 0.0 else np.clip(S / phi, -1.0, 1.0)
+        phi = self.gains.phi if self._phi is None else self._phi
+        if np.all(phi == 0.0):
+            s = np.sign(S)
+        else:
+            s = np.clip(S / np.where(phi > 0, phi, 1.0), -1.0, 1.0)
+            s = np.where(phi > 0, s, np.sign(S))
         return self._finish(H @ (a_ref - self._l * zd) + C @ v + G + F - self._k * s)
+
+
+def _has_limits(robot: Robot) -> bool:
+    return bool(np.all(np.isfinite(robot.effort_limit)))
 
 
 def _rebuild(cls: type, robot: Robot, gains: object, dt: float, clip: bool):

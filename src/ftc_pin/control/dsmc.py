@@ -26,6 +26,7 @@ from ..robot.model import Robot
 from .base import Controller
 from .gains import DSMCGains
 from .law import DEAD_ZONES, dsmc_step, pack_parameters
+from .workspace import design
 
 __all__ = ["AdaptiveDSMC", "DSMCOptions", "DeadZoneNorm", "FixedDSMC", "Law"]
 
@@ -189,6 +190,41 @@ class AdaptiveDSMC(Controller):
         self._plain_q = robot.nq == robot.nv  # no continuous joint: q is Pinocchio's q
         self._est = n if options.law == "per_joint" else 1
         self.reset()
+
+    @classmethod
+    def for_robot(
+        cls,
+        robot: Robot,
+        dt: float,
+        *,
+        law: Law = "per_joint",
+        **design_options: float,
+    ) -> AdaptiveDSMC:
+        """A configuration derived from the robot (:mod:`ftc_pin.control.workspace`).
+
+        l_i = omega_i (the surface's bandwidth, as for the PD); rho1 = omega~/2 and
+        rho2 = 0.6 omega~ with omega~ the median bandwidth (the 5 : 6 ratio of the
+        Panda preset, rho1 != rho2 as Remark 6 needs); mu = 0.5, beta = 0.1 and
+        lambda1 = lambda2 = 0.05 rad/s as printed; eps = 0.1 N m; K0 = 0.5 % of the
+        median effort limit; the ``"auto"`` period-sized layer with c = 2, effort
+        clipping and anti-windup where the URDF has effort limits.
+        """
+        d = design(robot, dt, **design_options)
+        w = float(np.median(d.omega))
+        gains = DSMCGains(
+            l=tuple(map(float, d.omega)),
+            rho1=0.5 * w,
+            rho2=0.6 * w,
+            mu=0.5,
+            beta=0.1,
+            eps=0.1,
+            lambda1=0.05,
+            lambda2=0.05,
+            K0=0.005 * float(np.median(d.effort)),
+            name="for_robot",
+        )
+        clip = bool(np.all(np.isfinite(robot.effort_limit)))
+        return cls(robot, gains, dt, law=law, boundary_layer="auto", clip_to_effort=clip)
 
     def __reduce__(self):
         """Pickle as its constructor's arguments (the Pinocchio data is rebuilt)."""

@@ -18,8 +18,17 @@ from .base import Controller
 from .baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
 from .dsmc import AdaptiveDSMC, DSMCOptions, FixedDSMC
 from .gains import DSMCGains
+from .pid import ComputedTorquePID, PIDGains
+from .supertwisting import STAGains, SuperTwistingSMC
 
-__all__ = ["CONTROLLER_KINDS", "ControllerKind", "build_controller", "build_gains"]
+__all__ = [
+    "CONTROLLER_KINDS",
+    "DESIGN_OPTIONS",
+    "ControllerKind",
+    "build_controller",
+    "build_gains",
+    "check_options",
+]
 
 
 @dataclass(frozen=True)
@@ -57,6 +66,8 @@ CONTROLLER_KINDS: Mapping[str, ControllerKind] = {
         {"two_link": SMCGains.two_link, "panda": SMCGains.panda},
         ("clip_to_effort",),
     ),
+    "computed_torque_pid": ControllerKind(ComputedTorquePID, PIDGains, {}, ("clip_to_effort",)),
+    "super_twisting": ControllerKind(SuperTwistingSMC, STAGains, {}, ("clip_to_effort",)),
 }
 
 
@@ -71,6 +82,8 @@ def build_gains(kind: str, gains: str | Mapping[str, Any]) -> object:
     """The gains of a controller kind: a preset by name, or a mapping of values (validated)."""
     k = _kind(kind)
     if isinstance(gains, str):
+        if gains == "for_robot":
+            raise GainError("gains", gains, "a robot: use build_controller(..., 'for_robot')")
         if gains not in k.presets:
             raise GainError(
                 "gains", gains, f"a preset of {kind}: one of {', '.join(k.presets)}, or a table"
@@ -91,14 +104,19 @@ def build_gains(kind: str, gains: str | Mapping[str, Any]) -> object:
         raise GainError("gains", dict(gains), f"every gain of {k.gains.__name__} ({exc})") from None
 
 
-def check_options(kind: str, options: Mapping[str, Any]) -> None:
+#: options of every ``for_robot`` (see :func:`ftc_pin.control.workspace.design`)
+DESIGN_OPTIONS = ("omega_dt", "omega_max", "saturation_error", "robust_fraction", "default_effort")
+
+
+def check_options(kind: str, options: Mapping[str, Any], *, for_robot: bool = False) -> None:
     """Raise :class:`GainError` naming the first option that ``kind`` does not take."""
     k = _kind(kind)
-    unknown = sorted(set(options) - set(k.options))
+    valid = k.options
+    if for_robot:
+        valid = DESIGN_OPTIONS + (("law",) if k.gains is DSMCGains else ())
+    unknown = sorted(set(options) - set(valid))
     if unknown:
-        raise GainError(
-            f"options.{unknown[0]}", options[unknown[0]], f"one of {', '.join(k.options)}"
-        )
+        raise GainError(f"options.{unknown[0]}", options[unknown[0]], f"one of {', '.join(valid)}")
 
 
 def build_controller(
@@ -114,9 +132,15 @@ def build_controller(
         kind: a key of :data:`CONTROLLER_KINDS`.
         robot: the controller's model.
         dt: control period [s].
-        gains: a preset name (``"two_link_tuned"``) or a mapping of gain values.
+        gains: a preset name (``"two_link_tuned"``), ``"for_robot"`` (the kind's
+            ``for_robot(robot, dt)``: options are then the derivation's options,
+            e.g. ``law`` for the DSMC), or a mapping of gain values.
         options: keyword options of the controller (``law``, ``clip_to_effort``, ...).
     """
     options = dict(options or {})
-    check_options(kind, options)
-    return _kind(kind).cls(robot, build_gains(kind, gains), dt, **options)  # type: ignore[call-arg]
+    check_options(kind, options, for_robot=gains == "for_robot")
+    cls = _kind(kind).cls
+    if gains == "for_robot":
+        ctrl = cls.for_robot(robot, dt, **options)  # type: ignore[attr-defined]
+        return ctrl
+    return cls(robot, build_gains(kind, gains), dt, **options)  # type: ignore[call-arg]

@@ -84,6 +84,35 @@ class PinocchioEngine(Engine):
         self._model = robot.model
         self._data = robot.model.createData()
 
+    def check_step(self, q: np.ndarray, dt: float) -> None:
+        """Refuse a plant step at which explicit integration of the friction is unstable.
+
+        Viscous damping d_i on a joint of inverse inertia (H^-1)_ii at ``q`` is a
+        decay rate lambda_i = d_i (H^-1)_ii; RK4 is stable for lambda h < 2.78,
+        semi-implicit Euler for lambda h < 2. A light link with a damped joint
+        (xArm7's last joint: lambda = 1.5e4 /s) needs substeps.
+
+        Raises:
+            GainError: naming the joint and the substeps that would do.
+        """
+        if not np.any(self.robot.damping):
+            return
+        minv = pin.computeMinverse(self._model, self._data, self.robot.configuration(q))
+        rate = self.robot.damping * np.diag(minv)
+        h = dt / self.substeps
+        bound = 2.78 if self.integrator == "rk4" else 2.0
+        worst = int(np.argmax(rate))
+        if rate[worst] * h >= bound:
+            need = int(np.ceil(rate[worst] * dt / (0.5 * bound)))
+            raise GainError(
+                "substeps",
+                self.substeps,
+                f"enough plant steps for joint {self.robot.joint_names[worst]!r}: its damping "
+                f"{self.robot.damping[worst]:g} N m s/rad over its inertia gives a decay rate of "
+                f"{rate[worst]:.4g} 1/s, unstable for {self.integrator} at a step of {h:g} s; "
+                f"use substeps >= {need}",
+            )
+
     def advance(self, t, q, v, tau, dt, lock):
         model, data = self._model, self._data
         config = self.robot.configuration

@@ -224,6 +224,8 @@ def simulate(
     if (sensors is not None and not sensors.ideal) or sensed:
         reader = SensorChain(sensors or Sensors(), sensed, n, dt)
     eng = _make_engine(engine, plant, disturbance, substeps, integrator)
+    if isinstance(eng, PinocchioEngine):
+        eng.check_step(q, dt)
 
     N1 = steps + 1
     t_arr = np.arange(N1) * dt

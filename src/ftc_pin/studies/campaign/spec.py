@@ -260,8 +260,9 @@ class Campaign:
             raise CampaignError(f"{where}: campaign.min_hold = {self.min_hold!r}; expected >= 0")
         for c in self.controllers:
             try:
-                build_gains(c.kind, c.gains)
-                check_options(c.kind, c.options)
+                if c.gains != "for_robot":
+                    build_gains(c.kind, c.gains)
+                check_options(c.kind, c.options, for_robot=c.gains == "for_robot")
             except FtcPinError as exc:
                 raise CampaignError(f"{where}: controller {c.name!r}: {exc}") from None
 

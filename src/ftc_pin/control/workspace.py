@@ -1,0 +1,134 @@
+"""What ``for_robot`` derives gains from: the arm's inertia over its workspace, its limits, dt.
+
+Every controller of ftc_pin has a ``for_robot(robot, dt)`` constructor built
+on :func:`design`. The derivation, per joint i:
+
+1. **Inertia over the workspace.** Sample configurations uniformly inside the
+   joint limits (continuous joints over one turn), seeded; take
+   h_i = max (H)_ii and m_i = max (H^-1)_ii over the samples.
+2. **Bandwidth.** The computed-torque error dynamics are z'' + kd z' + kp z = 0
+   with poles at -omega_i. Two limits bound omega_i:
+
+   - the period: omega_i dt <= ``omega_dt`` (default 0.1). A PD loop closed
+     through a zero-order hold and one period of delay is stable for
+     omega dt up to about 0.3 (the discrete characteristic polynomial of the
+     double integrator with ZOH and a one-step delay); 0.1 keeps a margin of 3;
+   - the effort: an error of ``saturation_error`` [rad] must not by itself ask
+     for more than the joint's effort limit, kp_i h_i e_sat <= tau_max,i, so
+     omega_i <= sqrt(tau_max,i / (h_i e_sat)).
+
+   omega_i is the smaller of the two (and at most ``omega_max``).
+3. **Robust gains** of the sliding-mode laws are a fraction ``robust_fraction``
+   (default 0.1) of the effort limit, k_i = 0.1 tau_max,i, and their boundary
+   layer is sized to the period, phi_i = 2 dt m_i k_i: one period of switching
+   moves S_i by at most dt m_i k_i, half the layer.
+
+Robots without effort limits use ``default_effort`` [N m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..exceptions import GainError
+from ..robot.model import Robot
+
+__all__ = ["Design", "WorkspaceStats", "design", "workspace_stats"]
+
+
+@dataclass(frozen=True)
+class WorkspaceStats:
+    """Inertia of an arm over its workspace.
+
+    Attributes:
+        h_max: largest diagonal entry of H per joint [kg m^2].
+        minv_max: largest diagonal entry of H^-1 per joint [1 / (kg m^2)].
+        samples: number of configurations sampled.
+    """
+
+    h_max: tuple[float, ...]
+    minv_max: tuple[float, ...]
+    samples: int
+
+
+def _sample(robot: Robot, count: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(robot.lower_position_limit), robot.lower_position_limit, -np.pi)
+    hi = np.where(np.isfinite(robot.upper_position_limit), robot.upper_position_limit, np.pi)
+    return rng.uniform(lo, hi, size=(count, robot.nv))
+
+
+@lru_cache(maxsize=32)
+def _stats(robot: Robot, samples: int, seed: int) -> WorkspaceStats:
+    h = np.zeros(robot.nv)
+    m = np.zeros(robot.nv)
+    for q in _sample(robot, samples, seed):
+        H = robot.mass_matrix(q)
+        h = np.maximum(h, np.diag(H))
+        m = np.maximum(m, np.diag(np.linalg.inv(H)))
+    return WorkspaceStats(tuple(map(float, h)), tuple(map(float, m)), samples)
+
+
+def workspace_stats(robot: Robot, *, samples: int = 64, seed: int = 0) -> WorkspaceStats:
+    """:class:`WorkspaceStats` of ``robot`` from ``samples`` seeded configurations (cached)."""
+    if not isinstance(robot, Robot):
+        raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
+    return _stats(robot, int(samples), int(seed))
+
+
+@dataclass(frozen=True)
+class Design:
+    """Per-joint design quantities (module docstring).
+
+    Attributes:
+        omega: closed-loop bandwidth per joint [rad/s].
+        effort: effort limit used per joint [N m].
+        robust: robust (switching) gain per joint [N m].
+        layer: period-sized boundary layer of S per joint [rad/s].
+        stats: the workspace statistics behind them.
+    """
+
+    omega: np.ndarray
+    effort: np.ndarray
+    robust: np.ndarray
+    layer: np.ndarray
+    stats: WorkspaceStats
+
+
+def design(
+    robot: Robot,
+    dt: float,
+    *,
+    omega_dt: float = 0.1,
+    omega_max: float = 100.0,
+    saturation_error: float = 0.05,
+    robust_fraction: float = 0.1,
+    default_effort: float = 100.0,
+) -> Design:
+    """The per-joint bandwidth, robust gain and boundary layer of ``robot`` at period ``dt``."""
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise GainError("dt", dt, "a control period > 0 s") from None
+    if not (np.isfinite(dt) and dt > 0):
+        raise GainError("dt", dt, "a control period > 0 s")
+    for name, value in (
+        ("omega_dt", omega_dt),
+        ("omega_max", omega_max),
+        ("saturation_error", saturation_error),
+        ("robust_fraction", robust_fraction),
+        ("default_effort", default_effort),
+    ):
+        if not (np.isfinite(value) and value > 0):
+            raise GainError(name, value, "a number > 0")
+    st = workspace_stats(robot)
+    h = np.asarray(st.h_max)
+    effort = np.where(np.isfinite(robot.effort_limit), robot.effort_limit, default_effort)
+    omega = np.minimum(omega_dt / dt, np.sqrt(effort / (h * saturation_error)))
+    omega = np.minimum(omega, omega_max)
+    robust = robust_fraction * effort
+    layer = 2.0 * dt * np.asarray(st.minv_max) * robust
+    return Design(omega, effort, robust, layer, st)
