@@ -57,11 +57,19 @@ GAINS = DSMCGains(
 )
 
 
+@pytest.mark.parametrize("backend", ["python", "numba"])
 @pytest.mark.parametrize("dead_zone", ["inf", "1", "all"])
 @pytest.mark.parametrize("phi", [None, 0.05])
-def test_matches_plain_closed_form_law(two_link, rng, dead_zone, phi):
+def test_matches_plain_closed_form_law(request, two_link, rng, dead_zone, phi, backend):
+    """Both execution paths of the law kernel (tests/test_law_backends.py) against the
+    reference; the Python one always runs."""
+    if backend == "numba":
+        request.getfixturevalue("compiled")
     dt = 1e-3
-    ctrl = AdaptiveDSMC(two_link, GAINS, dt, dead_zone=dead_zone, boundary_layer=phi)
+    ctrl = AdaptiveDSMC(
+        two_link, GAINS, dt, dead_zone=dead_zone, boundary_layer=phi, backend=backend
+    )
+    assert ctrl.backend == backend
     ref = ReferenceDSMC(GAINS, dt, dead_zone, phi)
     for _ in range(300):
         q, v, qd, vd, ad = (rng.uniform(-2, 2, 2) for _ in range(5))
@@ -71,7 +79,7 @@ def test_matches_plain_closed_form_law(two_link, rng, dead_zone, phi):
         np.testing.assert_allclose(ctrl.chi, ref.chi, rtol=1e-12, atol=1e-14)
         assert ctrl.K_hat == pytest.approx(ref.K_hat, rel=1e-12)
         assert ctrl.xi_hat == pytest.approx(ref.xi_hat, rel=1e-12)
-    assert ctrl.xi_hat > 1.0 and ctrl.K_hat > 0.0  # the adaptation did run
+    assert ctrl.xi_hat > GAINS.xi0 and ctrl.K_hat > GAINS.K0  # the adaptation did run
 
 
 def test_zero_error_gives_model_torque_and_no_adaptation(two_link):

@@ -57,12 +57,23 @@ class ReferencePerJoint:
         return tau
 
 
+@pytest.mark.parametrize("backend", ["python", "numba"])
 @pytest.mark.parametrize("layer, clip", [(None, False), ("auto", False), ("auto", True)])
-def test_per_joint_matches_plain_closed_form(two_link, rng, layer, clip):
+def test_per_joint_matches_plain_closed_form(request, two_link, rng, layer, clip, backend):
+    """Both execution paths of the law kernel against the reference; Python always runs."""
+    if backend == "numba":
+        request.getfixturevalue("compiled")
     dt = 1e-3
     ctrl = AdaptiveDSMC(
-        two_link, GAINS, dt, law="per_joint", boundary_layer=layer, clip_to_effort=clip
+        two_link,
+        GAINS,
+        dt,
+        law="per_joint",
+        boundary_layer=layer,
+        clip_to_effort=clip,
+        backend=backend,
     )
+    assert ctrl.backend == backend
     ref = ReferencePerJoint(GAINS, dt, layer, effort=two_link.effort_limit if clip else None)
     scale = 40.0 if clip else 2.0  # large errors make the torque hit the 500 N m limit
     for _ in range(300):
@@ -73,7 +84,7 @@ def test_per_joint_matches_plain_closed_form(two_link, rng, layer, clip):
         )
         np.testing.assert_allclose(ctrl.K_hat, ref.K, rtol=1e-12)
         np.testing.assert_allclose(ctrl.xi_hat, ref.xi, rtol=1e-12)
-    assert ctrl.xi_hat.shape == (2,) and np.all(ctrl.xi_hat > 1.0)
+    assert ctrl.xi_hat.shape == (2,) and np.all(ctrl.xi_hat > GAINS.xi0)  # it adapted
 
 
 def test_auto_layer_on_paper_law_and_bad_options(two_link):
@@ -90,46 +101,38 @@ def test_auto_layer_on_paper_law_and_bad_options(two_link):
 
 def test_per_joint_law_tracks_panda_at_1khz_through_half_effectiveness(panda):
     """The Panda issue's target: 1 kHz, e = 0.5 on joint 2 from 3 s, disturbance 0.2 sin(q'),
-    within the effort limits. Band: |z_i| <= 0.01 rad on every joint over the last 2 s and
-    before the fault."""
-    res = panda_fault_scenario(robot=panda, dt=1e-3).run()
+    within the effort limits. Band (the issue's): |z_i| <= 0.01 rad on every joint over the
+    last 2 s and before the fault."""
+    band = 0.01
+    sc = panda_fault_scenario(robot=panda, dt=1e-3)
+    (fault,) = sc.faults
+    onset, faulted = fault.onset, panda.joint_index(fault.joint)
+    res = sc.run()
     end = res.t[-1]
-    assert res.max_error(0.0, 3.0).max() <= 0.01
-    assert res.max_error(3.0, 4.0)[1] > 0.05  # the fault knocks joint 2 off its path
-    assert res.max_error(end - 2.0, end).max() <= 0.01
+    assert res.max_error(0.0, onset).max() <= band
+    # the fault does knock joint 2 out of the band: the recovery below is not vacuous
+    assert res.max_error(onset, onset + 1.0)[faulted] > band
+    assert res.max_error(end - 2.0, end).max() <= band
     assert np.all(np.abs(res.tau_cmd) <= panda.effort_limit + 1e-9)
-    assert res.controller_states["xi_hat"][-1][1] > 1.5  # joint 2's own fault estimate
-    assert res.controller_states["xi_hat"][-1][4] < 1.1  # a healthy wrist's stays near 1
+    xi = res.controller_states["xi_hat"]
+    k = np.searchsorted(res.t, onset)
+    # K0 holds J inside the dead zones before the fault (DSMCGains.panda_1khz): no estimate moves
+    np.testing.assert_array_equal(xi[: k + 1], sc.controller.gains.xi0)
+    # after it, the faulted joint's own estimate is the one that grows most
+    growth = xi[-1] - xi[k]
+    assert growth[faulted] > 0.0
+    assert growth[faulted] > np.delete(growth, faulted).max()
 
 
 def test_paper_law_on_panda_at_1khz_diverges_and_says_when(panda):
+    """The paper's scalar law does not survive this fault at 1 kHz (docs/panda.md): the run
+    stops with a DivergenceError, after the onset, that names the time and the joint."""
     from ftc_pin import DivergenceError
 
     sc = panda_fault_scenario(robot=panda, dt=1e-3, law="paper", gains=DSMCGains.two_link_tuned())
-    with pytest.raises(DivergenceError, match=r"diverged at t = 3\.\d+ s") as exc:
+    (fault,) = sc.faults
+    with pytest.raises(DivergenceError, match=r"diverged at t = [\d.]+ s \(step \d+\)") as exc:
         sc.run()
-    assert exc.value.joint.startswith("panda_joint")
-
-
-@pytest.mark.parametrize("law", ["paper", "per_joint"])
-@pytest.mark.parametrize("layer", [None, 0.05, "auto"])
-@pytest.mark.parametrize("robot_name", ["two_link", "panda"])
-def test_compiled_kernel_matches_numpy(two_link, panda, rng, law, layer, robot_name):
-    """The numba kernel (the default when numba is installed) gives the numpy form's torques
-    and states to 1e-12, on random states, with and without clipping."""
-    pytest.importorskip("numba")
-    robot = {"two_link": two_link, "panda": panda}[robot_name]
-    gains = GAINS.replace(l=2.0)
-    for clip in (False, True):
-        a = AdaptiveDSMC(
-            robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="numba"
-        )
-        b = AdaptiveDSMC(
-            robot, gains, 1e-3, law=law, boundary_layer=layer, clip_to_effort=clip, backend="python"
-        )
-        for _ in range(200):
-            x = [rng.uniform(-1.5, 1.5, robot.nv) for _ in range(4)]
-            ad = rng.uniform(-30, 30, robot.nv)
-            np.testing.assert_allclose(a.update(*x, ad), b.update(*x, ad), rtol=1e-12, atol=1e-10)
-        np.testing.assert_allclose(a._st, b._st, rtol=1e-12, atol=1e-14)
-        assert np.any(np.asarray(a.xi_hat) > 1.0)
+    assert fault.onset < exc.value.time < sc.duration
+    assert exc.value.step == round(exc.value.time / sc.dt)
+    assert exc.value.joint in panda.joint_names
