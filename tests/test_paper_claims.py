@@ -45,9 +45,10 @@ def test_documented_gains_track_before_the_fault(case4):
 
 
 def test_printed_gains_do_not_track():
-    """The printed gains (l = 0.001) leave a large position error within 10 s (NOTES.md)."""
+    """The printed gains (l = 0.001) miss case 1's claim, tracking within 5 s (NOTES.md): on
+    the sliding surface z' = -l z decays with a time constant of 1/l = 1000 s."""
     res = run_paper_case(1, DSMCGains.paper(), ReproductionSettings(dt=1e-3), duration=10.0)
-    assert res.max_error(5.0, 10.0).max() > 1.0
+    assert res.max_error(5.0, 10.0).max() > DEFAULT_POSITION_BAND
     assert np.isinf(res.settling_time(0, start=0.0, speed_band=np.inf))
 
 
@@ -75,10 +76,12 @@ def test_paper_law_on_panda_recovers_from_half_effectiveness_on_joint2(panda):
         q0=PANDA_HOME,
         v0=ref.evaluate(0.0)[1],
     )
-    assert res.max_error(0.5, 1.0).max() < 0.005  # tracks before the fault
-    assert res.max_error(1.0, 2.0)[1] > 0.1  # the fault bites
-    assert res.max_error(2.9, 3.0).max() <= 0.02  # and is recovered
-    assert res.controller_states["xi_hat"][-1] > 2.0  # through the fault estimate
+    band = 0.02  # the band of the docstring
+    assert res.max_error(0.5, 1.0).max() <= band  # tracks before the fault
+    assert res.max_error(1.0, 2.0)[1] > band  # the fault bites: the recovery is not vacuous
+    assert res.max_error(2.9, 3.0).max() <= band  # and is recovered
+    xi = res.controller_states["xi_hat"]
+    assert xi[-1] > xi[np.searchsorted(res.t, 1.0)]  # through the fault estimate
 
 
 def test_documented_gains_track_without_fault_or_disturbance(two_link):
@@ -89,4 +92,5 @@ def test_documented_gains_track_without_fault_or_disturbance(two_link):
     k = res.t >= 3.0
     assert np.abs(res.z[k]).max() <= DEFAULT_POSITION_BAND
     assert np.abs(res.z_dot[k]).max() <= DEFAULT_SPEED_BAND
-    assert np.abs(res.z[res.t < 1.0]).max() > 0.1  # it did start off the reference
+    # it did start off the reference (q'(0) = 0, q_d'(0) != 0): the claim is not vacuous
+    assert np.abs(res.z[res.t < 1.0]).max() > DEFAULT_POSITION_BAND

@@ -59,7 +59,8 @@ def test_free_swing_conserves_energy(two_link, integrator, tol):
     )
     e = np.array([energy(two_link, q, v) for q, v in zip(res.q, res.v)])
     assert np.ptp(e) / abs(e[0]) < tol
-    assert np.abs(res.v).max() > 1.0  # it did swing
+    # it did swing: released at rest above the horizontal, the arm falls through it
+    assert res.q[:, 0].min() < 0.0 < res.q[0, 0]
 
 
 def test_substeps_converge_to_the_same_trajectory(two_link):
@@ -155,7 +156,13 @@ def test_settling_needs_min_hold(two_link):
         two_link, ctrl, Sinusoid(0.0, 0.0, n=2), duration=1.0, dt=dt, q0=np.array([0.1, 0.0])
     )
     t_s = res.settling_time(0, position_band=0.02, speed_band=math.inf)
-    assert 0.1 < t_s < 0.5  # critically damped at 10 rad/s from 0.1 rad
+    # exact model, so z'' + 2 w z' + w^2 z = 0 (w = 10 rad/s, critically damped) from
+    # z(0) = 0.1, z'(0) = 0: z = 0.1 (1 + w t) exp(-w t), which reaches 0.02 when
+    # (1 + x) exp(-x) = 0.2, x = w t; the zero-order hold at dt moves it by about a sample
+    x = 3.0
+    for _ in range(50):  # Newton on g(x) = (1 + x) exp(-x) - 0.2, g'(x) = -x exp(-x)
+        x += ((1 + x) * math.exp(-x) - 0.2) / (x * math.exp(-x))
+    assert abs(t_s - x / 10.0) <= 2 * dt
     assert (
         res.settling_time(0, position_band=0.02, speed_band=math.inf, min_hold=1.0 - t_s - 0.01)
         == t_s
