@@ -6,7 +6,6 @@ ships its URDFs and meshes as data with no Python module.
 
 from __future__ import annotations
 
-import importlib.metadata
 import numbers
 import os
 import warnings
@@ -19,9 +18,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ArgumentError, JointNotFoundError, UrdfError
+from .data import example_robot_data_dir
 from .meshes import MeshResolver, warn_missing_meshes
 from .model import Robot
-from .urdf_check import UrdfSummary, UrdfWarning, caller_stacklevel, check_urdf
+from .urdf_check import UrdfSummary, check_urdf
+from .urdf_links import UrdfWarning, caller_stacklevel
 
 __all__ = ["BUNDLED_ROBOTS", "example_robot_data_dir", "load_robot"]
 
@@ -56,25 +57,6 @@ BUNDLED_ROBOTS: Mapping[str, _Preset] = {
         "double pendulum, continuous joints",
     ),
 }
-
-
-def example_robot_data_dir() -> Path:
-    """The ``share`` folder that holds example-robot-data's ``robots/`` tree.
-
-    example-robot-data 6 ships its URDFs and meshes as package data (through
-    cmeel) and no Python module, so the folder is found from the installed
-    distribution's metadata.
-    """
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - a dependency
-        raise UrdfError(
-            "example-robot-data", "package is not installed; pip install example-robot-data"
-        ) from None
-    share = Path(str(dist.locate_file("cmeel.prefix/share")))
-    if not (share / "example-robot-data" / "robots").is_dir():  # pragma: no cover
-        raise UrdfError(share, "example-robot-data's robots/ folder was not found here")
-    return share
 
 
 def _bundled_path(name: str) -> Path:

@@ -26,7 +26,7 @@ import warnings
 from collections.abc import Iterable
 from pathlib import Path
 
-from .urdf_check import UrdfWarning, caller_stacklevel
+from .urdf_links import UrdfWarning, caller_stacklevel
 
 __all__ = ["MeshResolver", "warn_missing_meshes"]
 
@@ -40,7 +40,7 @@ def _split_env(var: str) -> list[Path]:
 
 def _erd_share() -> list[Path]:
     try:
-        from .loading import example_robot_data_dir
+        from .data import example_robot_data_dir
 
         share = example_robot_data_dir()
     except Exception:  # pragma: no cover - example-robot-data is a dependency
