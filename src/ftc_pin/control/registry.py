@@ -105,7 +105,15 @@ def build_gains(kind: str, gains: str | Mapping[str, Any]) -> object:
 
 
 #: options of every ``for_robot`` (see :func:`ftc_pin.control.workspace.design`)
-DESIGN_OPTIONS = ("omega_dt", "omega_max", "saturation_error", "robust_fraction", "default_effort")
+DESIGN_OPTIONS = (
+    "omega_dt",
+    "omega_max",
+    "saturation_error",
+    "robust_fraction",
+    "default_effort",
+    "latency",
+    "latency_phase",
+)
 
 
 def check_options(kind: str, options: Mapping[str, Any], *, for_robot: bool = False) -> None:

@@ -13,6 +13,11 @@ on :func:`design`. The derivation, per joint i:
      through a zero-order hold and one period of delay is stable for
      omega dt up to about 0.3 (the discrete characteristic polynomial of the
      double integrator with ZOH and a one-step delay); 0.1 keeps a margin of 3;
+   - the loop's latency (``latency`` [s]: transport delay, actuator lag,
+     velocity filter and half a period of hold, e.g.
+     :attr:`ftc_pin.plant.PlantPreset.latency`): a latency tau costs a phase
+     of omega tau at the crossover, so omega_i <= ``latency_phase`` / tau
+     (default 0.2 rad, about 11 degrees of the PD's phase margin);
    - the effort: an error of ``saturation_error`` [rad] must not by itself ask
      for more than the joint's effort limit, kp_i h_i e_sat <= tau_max,i, so
      omega_i <= sqrt(tau_max,i / (h_i e_sat)).
@@ -107,6 +112,8 @@ def design(
     saturation_error: float = 0.05,
     robust_fraction: float = 0.1,
     default_effort: float = 100.0,
+    latency: float = 0.0,
+    latency_phase: float = 0.2,
 ) -> Design:
     """The per-joint bandwidth, robust gain and boundary layer of ``robot`` at period ``dt``."""
     try:
@@ -121,14 +128,19 @@ def design(
         ("saturation_error", saturation_error),
         ("robust_fraction", robust_fraction),
         ("default_effort", default_effort),
+        ("latency_phase", latency_phase),
     ):
         if not (np.isfinite(value) and value > 0):
             raise GainError(name, value, "a number > 0")
+    if not (np.isfinite(latency) and latency >= 0):
+        raise GainError("latency", latency, "a latency >= 0 s")
     st = workspace_stats(robot)
     h = np.asarray(st.h_max)
     effort = np.where(np.isfinite(robot.effort_limit), robot.effort_limit, default_effort)
     omega = np.minimum(omega_dt / dt, np.sqrt(effort / (h * saturation_error)))
     omega = np.minimum(omega, omega_max)
+    if latency > 0:
+        omega = np.minimum(omega, latency_phase / latency)
     robust = robust_fraction * effort
     layer = 2.0 * dt * np.asarray(st.minv_max) * robust
     return Design(omega, effort, robust, layer, st)

@@ -45,6 +45,22 @@ class PlantPreset:
         if not isinstance(self.sensors, Sensors):
             raise GainError("sensors", self.sensors, "a Sensors instance")
 
+    @property
+    def latency(self) -> float:
+        """The loop's latency [s]: delay + lag + velocity filter + half a period of hold.
+
+        What :func:`ftc_pin.control.workspace.design` takes as ``latency`` to
+        keep a controller's bandwidth inside the phase this latency costs.
+        """
+        a, s = self.actuators, self.sensors
+        lag = max(np.atleast_1d(a.time_constant or 0.0))
+        filt = 0.0
+        if s.velocity == "finite_difference":
+            filt = 0.5 * self.dt + (
+                1.0 / (2.0 * np.pi * s.velocity_cutoff) if s.velocity_cutoff else 0.0
+            )
+        return float(a.delay + s.delay + lag + filt + 0.5 * self.dt)
+
     def with_seed(self, seed: int) -> PlantPreset:
         """The same preset with another noise seed."""
         return replace(self, sensors=replace(self.sensors, seed=seed))
@@ -69,8 +85,8 @@ FRANKA_SOURCES = (
     "rate limit 1000 N m/s per joint: libfranka rate_limiting.h, kMaxTorqueRate",
     "delay 1 ms (one period): assumed; a command computed from the state at t acts from t + dt",
     "motor lag 1 ms: assumed (a torque bandwidth of about 160 Hz)",
-    "position noise 1e-4 rad (1 sigma) and resolution 2 pi / 2^19 rad: assumed, of the order "
-    "of a 19-bit absolute encoder read through a 1 kHz interface",
+    "position noise 2e-5 rad (1 sigma) and resolution 2 pi / 2^19 rad (1.2e-5 rad): assumed, "
+    "of the order of a 19-bit absolute encoder read through a 1 kHz interface",
     "velocity: finite difference of the measured positions, low-passed at 100 Hz: assumed, "
     "100 Hz being libfranka's default cutoff (kDefaultCutoffFrequency)",
 )
@@ -83,7 +99,7 @@ def franka_like(seed: int = 0) -> PlantPreset:
         1e-3,
         Actuators(effort_limit="urdf", rate_limit=1000.0, time_constant=1e-3, delay=1e-3),
         Sensors(
-            position_noise=1e-4,
+            position_noise=2e-5,
             resolution=2.0 * np.pi / 2**19,
             velocity="finite_difference",
             velocity_cutoff=100.0,
@@ -100,7 +116,7 @@ def from_urdf(
     rate_limit: float | None = None,
     rise_time: float | None = None,
     delay_periods: int = 1,
-    position_noise: float = 1e-4,
+    position_noise: float = 2e-5,
     seed: int = 0,
 ) -> PlantPreset:
     """A realistic preset from a robot's own URDF limits.

@@ -95,7 +95,7 @@ def _make_engine(
     if engine == "mujoco":
         from ..plant.mujoco import MujocoEngine
 
-        return MujocoEngine(plant, disturbance, substeps)
+        return MujocoEngine(plant, disturbance, substeps, integrator)
     raise GainError("engine", engine, f"one of {', '.join(ENGINES)} or an Engine")
 
 
