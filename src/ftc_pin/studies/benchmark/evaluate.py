@@ -87,7 +87,8 @@ def run_case(args: tuple[str, Mapping[str, float], Case]) -> dict[str, Any]:
     q0, v0, _ = ref.evaluate(0.0)
     try:
         latency = 0.0 if preset is None else preset.latency
-        ctrl = family(name).make(model, DT, params, latency=latency)
+        drive = None if preset is None else preset.actuators
+        ctrl = family(name).make(model, DT, params, latency=latency, drive=drive)
         res = simulate(
             model,
             ctrl,

@@ -1,5 +1,10 @@
 """The controllers of the benchmark, each a ``for_robot`` design with a tunable parameter space.
 
+The ``+ observer`` families are the active fault-tolerant versions: the same
+law with the momentum observer's residual fed forward
+(:class:`~ftc_pin.control.active.ObserverCompensated`), its bandwidth K_O one
+more tuned parameter.
+
 Every family starts from the same derivation (:func:`ftc_pin.control.workspace.design`)
 and exposes a few dimensionless scale factors, so that every controller gets
 the same kind of search: a box of the same number of decades around its
@@ -14,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...control.active import ObserverCompensated
 from ...control.base import Controller
 from ...control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
 from ...control.dsmc import AdaptiveDSMC
@@ -22,6 +28,7 @@ from ...control.pid import ComputedTorquePID, PIDGains
 from ...control.supertwisting import STAGains, SuperTwistingSMC
 from ...control.workspace import Design, design
 from ...exceptions import GainError
+from ...plant.actuators import Actuators
 from ...robot.model import Robot
 
 __all__ = ["FAMILIES", "Family", "family"]
@@ -38,6 +45,7 @@ class Family:
     space: Space
     build: Callable[[Robot, float, Design, Mapping[str, float]], Controller]
     passive_ftc: bool = False
+    active: bool = False
 
     def make(
         self,
@@ -46,18 +54,23 @@ class Family:
         params: Mapping[str, float] | None = None,
         *,
         latency: float = 0.0,
+        drive: Actuators | None = None,
     ) -> Controller:
         """The controller for ``robot`` at ``dt`` with ``params`` (defaults: for_robot).
 
         ``latency`` [s]: the loop's latency, which bounds the bandwidth (see
-        :func:`~ftc_pin.control.workspace.design`).
+        :func:`~ftc_pin.control.workspace.design`); ``drive``: the nominal drive
+        model an active family's observer assumes.
         """
         p = {k: v[2] for k, v in self.space.items()}
         p.update(params or {})
         unknown = sorted(set(p) - set(self.space))
         if unknown:
             raise GainError(f"params.{unknown[0]}", p[unknown[0]], f"one of {list(self.space)}")
-        return self.build(robot, dt, design(robot, dt, latency=latency), p)
+        ctrl = self.build(robot, dt, design(robot, dt, latency=latency), p)
+        if self.active:
+            ctrl = ObserverCompensated(ctrl, p["K_O"], drive=drive)
+        return ctrl
 
 
 def _t(x: np.ndarray) -> tuple[float, ...]:
@@ -125,6 +138,14 @@ def _dsmc(law: str):
 
 
 _OMEGA = (0.25, 4.0, 1.0)
+_KO = (5.0, 200.0, 30.0)
+_DSMC_SPACE = {
+    "omega": _OMEGA,
+    "rho": (0.2, 5.0, 1.0),
+    "beta": (0.01, 1.0, 0.1),
+    "K0": (1e-4, 0.05, 0.005),
+    "layer": (1.0, 8.0, 2.0),
+}
 
 #: every family of the benchmark, by name
 FAMILIES: Mapping[str, Family] = {
@@ -159,6 +180,25 @@ FAMILIES: Mapping[str, Family] = {
         },
         _dsmc("per_joint"),
         passive_ftc=True,
+    ),
+    "CTC-PD + observer": Family(
+        "CTC-PD + observer",
+        {"omega": _OMEGA, "zeta": (0.5, 2.0, 1.0), "K_O": _KO},
+        _pd,
+        active=True,
+    ),
+    "CTC-PID + observer": Family(
+        "CTC-PID + observer",
+        {"omega": _OMEGA, "ki": (0.05, 2.0, 1.0), "K_O": _KO},
+        _pid,
+        active=True,
+    ),
+    "DSMC per joint + observer": Family(
+        "DSMC per joint + observer",
+        {**_DSMC_SPACE, "K_O": _KO},
+        _dsmc("per_joint"),
+        passive_ftc=True,
+        active=True,
     ),
 }
 

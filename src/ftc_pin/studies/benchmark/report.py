@@ -170,7 +170,7 @@ def write_report(
     """Write the benchmark page: verdict first, then one table per robot and plant."""
     path = Path(path)
     best = best_per_group(summary)
-    ftc = {n for n, f in FAMILIES.items() if f.passive_ftc}
+    ftc = {n for n, f in FAMILIES.items() if f.passive_ftc or f.active}
     lines = [
         "# Fair benchmark: tuned controllers on held-out, physically recoverable faults",
         "",
@@ -186,7 +186,7 @@ def write_report(
         group = [x for x in summary if (x["robot"], x["plant"]) == (robot, plant)]
         best_ftc = best_per_group([x for x in group if x["controller"] in ftc])
         bf = best_ftc.get((robot, plant))
-        kind = "a fault-tolerant (DSMC) law" if s["controller"] in ftc else "a baseline"
+        kind = "a fault-tolerant controller" if s["controller"] in ftc else "a baseline"
         line = (
             f"- **{robot}, {plant} plant**: best tuned controller **{s['controller']}** ({kind}): "
             f"recovers {s['recovered']}/{s['recoverable runs']} recoverable faults, rate "
@@ -194,7 +194,8 @@ def write_report(
         )
         if bf is not None and bf is not s:
             line += (
-                f" Best DSMC: {bf['controller']}, {bf['recovered']}/{bf['recoverable runs']}, "
+                f" Best fault-tolerant controller: {bf['controller']}, "
+                f"{bf['recovered']}/{bf['recoverable runs']}, "
                 f"rate {bf['rate']}."
             )
         lines.append(line)

@@ -1,0 +1,108 @@
+"""Active fault tolerance: any controller, with the momentum observer's residual fed forward.
+
+The generalized momentum observer (:class:`~ftc_pin.diagnosis.observer.MomentumObserver`)
+estimates r ~ tau_u, the torque the model does not explain: tau_applied -
+tau_cmd plus every unmodelled term (a payload, a bias, friction errors). The
+wrapper commands
+
+    tau_cmd,k = sat(tau_nom,k - r_{k-1}),
+
+with tau_nom the wrapped controller's torque (computed from the same measured
+state) and r_{k-1} the residual of the previous sample (the observer needs the
+command of a period to explain it). With a loss of effectiveness e on joint i,
+tau_u,i = (e - 1) tau_cmd,i, and the loop settles at tau_cmd,i = tau_nom,i / e:
+the arm receives the nominal torque again, as long as tau_nom,i / e fits in
+the effort limit. The recursion tau <- tau_nom - (e - 1) tau contracts for
+every e in (0, 2), and the observer's first-order filter (bandwidth K_O) slows
+it to the observer's time constant. This is a disturbance-observer design: it
+compensates a fault without naming it; :mod:`ftc_pin.diagnosis` names it.
+
+Give the observer the nominal drive model (``drive=``, e.g. a preset's
+:class:`~ftc_pin.plant.Actuators`) on a plant with delay, lag or rate limits,
+so that the drive's own dynamics are not taken for a fault.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..diagnosis.observer import MomentumObserver
+from ..exceptions import GainError
+from ..plant.actuators import Actuators
+from .base import Controller
+
+__all__ = ["ObserverCompensated"]
+
+
+class ObserverCompensated(Controller):
+    """``inner``'s torque minus the momentum observer's residual (module docstring).
+
+    Args:
+        inner: the nominal controller (its robot and dt are used).
+        gain: the observer's bandwidth K_O [1/s], one or per joint.
+        drive: the nominal drive model the observer assumes (None: ideal drives).
+        clip_to_effort: clip the compensated torque to the URDF effort limits.
+
+    Attributes:
+        observer: the momentum observer.
+        residual: the last residual r [N m] (a copy).
+    """
+
+    def __init__(
+        self,
+        inner: Controller,
+        gain: float = 50.0,
+        *,
+        drive: Actuators | None = None,
+        clip_to_effort: bool = True,
+    ) -> None:
+        if not isinstance(inner, Controller):
+            raise GainError("inner", inner, "a Controller to compensate")
+        super().__init__(inner.robot, inner.dt)
+        if clip_to_effort and not np.all(np.isfinite(inner.robot.effort_limit)):
+            raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
+        self.inner = inner
+        self.observer = MomentumObserver(inner.robot, inner.dt, gain, drive=drive)
+        self._clip = bool(clip_to_effort)
+        self.backend = getattr(inner, "backend", "python")
+        self.reset()
+
+    def __repr__(self) -> str:
+        return f"ObserverCompensated({self.inner!r}, observer={self.observer!r})"
+
+    def __reduce__(self):
+        return (
+            _rebuild,
+            (self.inner, self.observer.gain, self.observer.drive, self._clip),
+        )
+
+    def reset(self) -> None:
+        super().reset()
+        self.inner.reset()
+        self.observer.reset()
+        self._r = np.zeros(self._n)
+
+    @property
+    def residual(self) -> np.ndarray:
+        return self._r.copy()
+
+    def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        return (*self.inner.state_layout(), ("residual", (self._n,)))
+
+    def state_vector(self, out: np.ndarray) -> None:
+        width = out.size - self._n
+        self.inner.state_vector(out[:width])
+        out[width:] = self._r
+
+    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        tau = self.inner.update(q, v, q_ref, v_ref, a_ref) - self._r
+        if self._clip:
+            lim = self.robot.effort_limit
+            np.clip(tau, -lim, lim, out=tau)
+        self._r = self.observer.update(q, v, tau)
+        self._steps += 1
+        return tau
+
+
+def _rebuild(inner: Controller, gain: np.ndarray, drive: Actuators | None, clip: bool):
+    return ObserverCompensated(inner, gain, drive=drive, clip_to_effort=clip)
