@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import json
 import re
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 import umsgpack
 
-from ftc_pin import FaultError, MinimumJerk, load_robot
+from ftc_pin import FaultError, FtcPinError, MinimumJerk, load_robot
 from ftc_pin.references import MinimumJerkPath, check_reference_limits
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
 
@@ -87,9 +88,17 @@ def test_replay_html_is_self_contained(two_link, tmp_path):
     assert "MeshCat.Viewer" in html and "ftc-pin-cue" in html
     # every scene command is inlined as a data: URI; nothing is fetched from a server
     assert "http://" not in html.split("<script>", 1)[0]
-    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', html)
-    cmds = [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+    cmds = _commands(html)
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    # a shared replay plays on open, and loops
+    assert anim["options"] == {"play": True, "repetitions": float("inf")}
+    # the axis triad (0.5 m, at the base) is hidden; the camera frames the arm's whole run
+    hidden = [c for c in cmds if c["type"] == "set_property" and c["path"].endswith("/Axes")]
+    assert hidden and hidden[-1]["value"] is False
+    framing = json.loads(re.search(r"var f = (\{.*?\});", html).group(1))
+    # the two links are 1 m each: the arm spans |x|, |z| <= 2 m around its base
+    assert 1.0 <= framing["radius"] <= 2.5 and abs(framing["target"][0]) <= 2.0
+    assert "viewer.controls.target.set" in html
     tracks = {}
     for a in anim["animations"]:
         for tr in a["clip"]["tracks"]:
@@ -124,10 +133,42 @@ def test_minimum_jerk_path_and_limits(panda):
 
 
 def test_animate_command(tmp_path, capsys):
+    import psutil
+
     from ftc_pin.cli import main
 
+    me = psutil.Process()
+    before = {c.pid for c in me.children(recursive=True)}
     out = tmp_path / "panda.html"
-    assert main(["animate", "--robot", "panda", "--meshes", "collision", "--out", str(out)]) == 0
+    args = ["animate", "--robot", "panda", "--meshes", "collision", "--out", str(out)]
+    assert main([*args, "--no-autoplay", "--fps", "10"]) == 0
     assert out.stat().st_size > 500_000
-    assert "wrote" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "wrote" in text and "press play in the Animations panel" in text
+    # without --view no MeshCat server is started, and no (dead) address is printed
+    assert "You can open the visualizer" not in text and "http://" not in text
+    assert {c.pid for c in me.children(recursive=True)} == before
+    (anim,) = [c for c in _commands(out.read_text()) if c["type"] == "set_animation"]
+    assert anim["options"]["play"] is False
     assert load_robot("panda").nv == 7
+
+
+def test_replay_autoplay_can_be_turned_off(two_link, tmp_path):
+    from ftc_pin import ComputedTorquePD, CTCGains, Sinusoid, simulate
+    from ftc_pin.viewer import FaultViewer
+
+    dt = 1e-3
+    ctrl = ComputedTorquePD(two_link, CTCGains.two_link(), dt)
+    res = simulate(two_link, ctrl, Sinusoid.paper(), duration=0.5, dt=dt)
+    with FaultViewer(two_link, live=False, ghost=False) as viewer:
+        path = viewer.save_html(res, tmp_path / "r.html", autoplay=False, loop=False)
+    (anim,) = [c for c in _commands(path.read_text()) if c["type"] == "set_animation"]
+    assert anim["options"] == {"play": False, "repetitions": 1}
+    with pytest.raises(FtcPinError, match="fps = 0"):
+        viewer.save_html(res, tmp_path / "r.html", fps=0)
+
+
+def _commands(html: str) -> list[dict]:
+    """The MeshCat commands inlined in a replay, decoded."""
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]

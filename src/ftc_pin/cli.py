@@ -25,6 +25,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     from .studies.paper.reproduce import ReproductionSettings, reproduce, summary_text
 
     _check_out_dir(args.out)
+    if args.doc is not None:
+        _check_out_file(args.doc, "--doc", "reproduction.md", make_parents=True)
     settings = ReproductionSettings(dt=args.dt, substeps=args.substeps)
     rep = reproduce(
         args.out,
@@ -46,30 +48,35 @@ def _animate(args: argparse.Namespace) -> int:
     from .control.gains import DSMCGains
     from .viewer import FaultViewer
 
+    _check_out_file(args.out, "--out")
     if args.robot == "panda":
         from .studies.panda import panda_fault_scenario
 
         law = args.law or "per_joint"
         gains = DSMCGains.panda_1khz() if law == "per_joint" else DSMCGains.two_link_tuned()
-        scenario = panda_fault_scenario(dt=args.dt or 1e-3, law=law, gains=gains)
+        dt = 1e-3 if args.dt is None else args.dt
+        scenario = panda_fault_scenario(dt=dt, law=law, gains=gains)
     else:
         from .studies.paper.cases import paper_scenario
 
         gains = {"two_link_tuned": DSMCGains.two_link_tuned, "paper": DSMCGains.paper}[args.gains]()
         options = {"law": args.law} if args.law else {}
-        scenario = paper_scenario(args.case, gains, args.dt or 1e-4, **options)
+        dt = 1e-4 if args.dt is None else args.dt
+        scenario = paper_scenario(args.case, gains, dt, **options)
     print(f"simulating {scenario.name} ...", flush=True)
     result = scenario.run(progress=None)
-    viewer = FaultViewer(result.robot, meshes=args.meshes)
-    path = viewer.save_html(result, args.out, fps=args.fps)
-    print(
-        f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, "
-        "press play in the Animations panel"
-    )
-    if args.view:  # pragma: no cover - interactive
-        print(f"live view at {viewer.url}")
-        viewer.play(result, speed=args.speed)
-    viewer.close()
+    # without --view no server is started: no port is opened, no address printed
+    with FaultViewer(result.robot, meshes=args.meshes, live=args.view, host=args.host) as viewer:
+        path = viewer.save_html(result, args.out, fps=args.fps, autoplay=not args.no_autoplay)
+        how = (
+            "press play in the Animations panel"
+            if args.no_autoplay
+            else "it plays on open and loops"
+        )
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser; {how}")
+        if args.view:  # pragma: no cover - interactive
+            print(f"live view at {viewer.url}")
+            viewer.play(result, speed=args.speed)
     return 0
 
 
@@ -85,11 +92,13 @@ def _campaign(args: argparse.Namespace) -> int:
         return 0
     campaign = load_campaign(args.plan)
     out = Path(args.out or f"campaign-{campaign.name}")
+    _check_out_dir(str(out))
     result = run_campaign(
         campaign,
         out,
         workers=args.workers,
         scheduler=args.scheduler,
+        scheduler_timeout=args.scheduler_timeout,
         keep_series=args.keep_series,
         retry_failed=not args.keep_failed,
         progress=None,
@@ -115,16 +124,68 @@ def _campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_out_dir(out: str) -> None:
-    """Fail before any work if ``out`` cannot be a folder we write into."""
+def _why(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def _check_out_dir(out: str, flag: str = "--out") -> None:
+    """Fail before any work if ``out`` cannot be a folder we write into.
+
+    The folder may not exist yet (it is created), but its parent must.
+    """
     p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise FtcPinError(f"--out {out}: exists and is not a folder")
-    parent = p.resolve().parent
-    while not parent.exists():
-        parent = parent.parent
+    if p.exists():
+        if not p.is_dir():
+            raise FtcPinError(f"{flag} {out}: exists and is not a folder; give a folder")
+        _probe_folder(p, f"{flag} {out}")
+        return
+    parent = p.absolute().parent
+    if not parent.exists():
+        raise FtcPinError(f"{flag} {out}: the folder {parent} does not exist; create it first")
     if not parent.is_dir():
-        raise FtcPinError(f"--out {out}: {parent} is not a folder")
+        raise FtcPinError(f"{flag} {out}: {parent} is not a folder")
+    _probe_folder(parent, f"{flag} {out}")
+
+
+def _check_out_file(
+    out: str, flag: str, example: str = "replay.html", *, make_parents: bool = False
+) -> None:
+    """Fail before any work if ``out`` cannot be a file we (over)write.
+
+    With ``make_parents``, missing folders above it are allowed (they are created).
+    """
+    p = Path(out)
+    if out.endswith("/") or p.is_dir():
+        raise FtcPinError(f"{flag} {out}: is a folder; give a file name such as {p / example}")
+    parent = p.absolute().parent
+    if make_parents:
+        while not parent.exists() and parent != parent.parent:
+            if parent.is_symlink():
+                break
+            parent = parent.parent
+    if not parent.exists():
+        raise FtcPinError(f"{flag} {out}: the folder {parent} does not exist; create it first")
+    if not parent.is_dir():
+        raise FtcPinError(f"{flag} {out}: {parent} is not a folder")
+    if p.exists():
+        try:
+            with open(p, "r+b"):  # opens for writing without truncating
+                pass
+        except OSError as exc:
+            raise FtcPinError(f"{flag} {out}: cannot write this file ({_why(exc)})") from None
+    else:
+        _probe_folder(parent, f"{flag} {out}")
+
+
+def _probe_folder(folder: Path, what: str) -> None:
+    """Create and remove a file in ``folder``: the one sure test that we may write there."""
+    import tempfile
+
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".ftc-pin-probe-"):
+            pass
+    except OSError as exc:
+        raise FtcPinError(f"{what}: cannot write in {folder} ({_why(exc)})") from None
 
 
 def _positive_int(text: str) -> int:
@@ -147,18 +208,45 @@ def _positive_float(text: str) -> float:
     return x
 
 
-def _setup_logging(path: str | None) -> None:
-    """Progress and notes to stderr, and to ``path`` when given."""
-    if log.handlers:
-        return
-    log.setLevel(logging.INFO)
+def _fps(text: str) -> float:
+    x = _positive_float(text)
+    if x > 240:
+        raise argparse.ArgumentTypeError(f"{text}: expected at most 240 frames per second")
+    return x
+
+
+def _scheduler_address(text: str) -> str:
+    """``scheme://host:port``, checked before the campaign starts."""
+    import re
+
+    m = re.fullmatch(r"([a-z][a-z0-9+.-]*)://(\[[^\]]+\]|[^\s:/\[\]]+):(\d+)/?", text.strip())
+    if m is None:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a Dask scheduler address; expected tcp://HOST:PORT"
+        )
+    if not 0 < int(m.group(3)) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r}: port {m.group(3)} is not in 1..65535")
+    return text.strip()
+
+
+def _setup_logging(path: str | None) -> list[logging.Handler]:
+    """Progress and notes to stderr, and to ``path`` when given; returns the handlers."""
+    handlers: list[logging.Handler] = []
+    fh = None
+    if path:
+        fh = logging.FileHandler(path, encoding="utf-8")  # OSError: reported by main()
+        fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
-    log.addHandler(handler)
-    if path:
-        fh = logging.FileHandler(path)
-        fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
-        log.addHandler(fh)
+    # progress lines marked for files only: a progress bar is on the terminal
+    handler.addFilter(lambda r: getattr(r, "ftc_pin_progress", None) != "file")
+    handlers.append(handler)
+    if fh is not None:
+        handlers.append(fh)
+    log.setLevel(logging.INFO)
+    for h in handlers:
+        log.addHandler(h)
+    return handlers
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -166,6 +254,13 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ftc-pin", description="Fault-tolerant control of robot manipulators on Pinocchio."
     )
     parser.add_argument("--log", default=None, help="also write progress and notes to this file")
+    parser.add_argument(
+        "--progress-every",
+        type=_positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="seconds between progress lines when not on a terminal (default: 10)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="print a robot's joints, limits and friction")
     p.add_argument(
@@ -193,7 +288,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--check-dt", action="store_true", help="also run the documented gains at dt/2")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--doc", default=None, help="also write the Markdown page to this path")
+    p.add_argument(
+        "--doc",
+        default=None,
+        help="also write the Markdown page to this path (missing folders are created)",
+    )
     p.set_defaults(func=_reproduce)
 
     p = sub.add_parser(
@@ -226,8 +325,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="control period [s] (default: 1e-4 two_link, 1e-3 panda)",
     )
-    p.add_argument("--fps", type=_positive_float, default=30.0, help="animation frames per second")
+    p.add_argument(
+        "--fps", type=_fps, default=30.0, help="animation frames per second (0 < fps <= 240)"
+    )
     p.add_argument("--out", default="replay.html", help="the HTML file to write")
+    p.add_argument(
+        "--no-autoplay",
+        action="store_true",
+        help="the replay waits for play in MeshCat's Animations panel (default: plays and loops)",
+    )
     p.add_argument(
         "--meshes",
         choices=("visual", "collision"),
@@ -235,7 +341,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="meshes of the arm: visual (detailed) or collision (a much smaller file)",
     )
     p.add_argument("--view", action="store_true", help="also play it in a live MeshCat view")
-    p.add_argument("--speed", type=float, default=1.0, help="live playback speed")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="with --view: the address the live viewer listens on (default: 127.0.0.1; "
+        "another one makes it reachable from the network)",
+    )
+    p.add_argument("--speed", type=_positive_float, default=1.0, help="live playback speed")
     p.set_defaults(func=_animate)
 
     p = sub.add_parser(
@@ -246,7 +358,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("plan", help="the campaign's TOML file, or 'report'")
     p.add_argument("dir", nargs="?", default=None, help="with 'report': the campaign folder")
     p.add_argument("--out", default=None, help="output folder (default: campaign-NAME)")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address, tcp://host:8786")
+    p.add_argument(
+        "--scheduler",
+        type=_scheduler_address,
+        default=None,
+        help="Dask scheduler address, tcp://host:8786",
+    )
+    p.add_argument(
+        "--scheduler-timeout",
+        type=_positive_float,
+        default=10.0,
+        metavar="SECONDS",
+        help="give up if the scheduler does not answer within this time (default: 10)",
+    )
     p.add_argument(
         "--workers", type=_positive_int, default=None, help="local processes (default: all)"
     )
@@ -259,13 +383,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from .studies import runner
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        _setup_logging(args.log)
+        handlers = _setup_logging(args.log)
     except OSError as exc:
-        print(f"ftc-pin: error: --log {args.log}: {exc.strerror}", file=sys.stderr)
+        print(f"ftc-pin: error: --log {args.log}: {_why(exc)}", file=sys.stderr)
         return 2
+    every = runner.PROGRESS_EVERY
+    if args.progress_every is not None:
+        runner.PROGRESS_EVERY = args.progress_every
     try:
         return int(args.func(args))
     except Interrupted as exc:
@@ -274,6 +403,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FtcPinError as exc:
         print(f"ftc-pin: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        runner.PROGRESS_EVERY = every
+        for h in handlers:  # main() may run again in this process (tests, notebooks)
+            log.removeHandler(h)
+            h.close()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,14 +10,29 @@
 - :meth:`FaultViewer.save_html` writes the whole run as one self-contained HTML
   file with a MeshCat animation, which plays offline in any browser.
 
-The MeshCat server is started on 127.0.0.1 (MeshCat's default), or an existing
-one is used through ``zmq_url``. meshcat is imported lazily.
+Security: a live viewer starts its own MeshCat server with *every* port (the ZMQ
+port and the HTTP/WebSocket port the browser uses) bound to 127.0.0.1. meshcat
+0.3.2's own server binds its HTTP port to all interfaces, so it is not used.
+Another address is used only when given explicitly (``host=...``), with a
+warning that the viewer is then reachable from the network. An existing server
+can be used through ``zmq_url``. ``live=False`` starts no server at all: the
+scene is kept in this process and :meth:`FaultViewer.save_html` writes it.
+meshcat is imported lazily.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import ipaddress
 import json
+import math
+import os
+import select
+import subprocess
+import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -39,7 +54,11 @@ GHOST_RGBA = (0.55, 0.75, 1.0, 0.25)
 
 def _import_meshcat():
     try:
-        import meshcat  # noqa: F401
+        with warnings.catch_warnings():
+            # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated since pyzmq 17
+            warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
+            warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop")
+            import meshcat  # noqa: F401
         import meshcat.animation  # noqa: F401
         import meshcat.geometry  # noqa: F401
         from pinocchio.visualize import MeshcatVisualizer
@@ -49,7 +68,7 @@ def _import_meshcat():
 
 
 #: the replay's on-screen cue: simulated time and the faulted joints, read from the
-#: animation clock of the MeshCat viewer (`viewer.animator.mixer.time`)
+#: animation clock of the MeshCat viewer (`viewer.animator.time`, within the loop)
 _CUE_HTML = """
 <div id="ftc-pin-cue" style="position:fixed;left:12px;top:12px;z-index:10;padding:8px 12px;
   border-radius:6px;background:rgba(0,0,0,0.65);color:#fff;font:15px/1.4 monospace;
@@ -60,7 +79,7 @@ _CUE_HTML = """
   var el = document.getElementById("ftc-pin-cue");
   function tick() {
     var t = 0;
-    try { t = viewer.animator.mixer.time; } catch (e) {}
+    try { t = viewer.animator.time; } catch (e) {}
     t = Math.min(Math.max(t, 0), s.duration);
     var lines = [s.robot + "   t = " + t.toFixed(2) + " s"];
     var any = false;
@@ -80,6 +99,245 @@ _CUE_HTML = """
 """
 
 
+#: the replay's camera: a camera orbiting the robot's centre (MeshCat's default
+#: camera orbits the world origin from 3 m away, so a small arm is a few pixels)
+_CAMERA_HTML = """
+<script>
+(function () {
+  var f = __FRAMING__;
+  // MeshCat turns its scene by -90 deg about x (its z-up is three.js's y-up):
+  // a camera outside the scene takes (x, y, z) as (x, z, -y)
+  function three(v) { return [v[0], v[2], -v[1]]; }
+  try {
+    var T = MeshCat.THREE;
+    var cam = new T.PerspectiveCamera(f.fov, 1, 0.01, 100);
+    var p = three(f.position), t = three(f.target);
+    cam.position.set(p[0], p[1], p[2]);
+    viewer.set_camera(cam);
+    viewer.controls.target.set(t[0], t[1], t[2]);
+    viewer.controls.update();
+    viewer.set_3d_pane_size();
+    viewer.set_dirty();
+  } catch (e) { console.warn("ftc-pin: could not frame the robot", e); }
+})();
+</script>
+"""
+
+#: the MeshCat server of a live viewer: meshcat's ZMQWebSocketBridge, with the
+#: HTTP/WebSocket port bound to ``argv[1]`` (meshcat 0.3.2 binds it to all
+#: interfaces) and the ZMQ port to 127.0.0.1; it exits when its parent is gone
+_SERVER_SCRIPT = r"""
+import os, sys, threading, time
+from meshcat.servers import zmqserver as z
+
+http_host, parent = sys.argv[1], int(sys.argv[2])
+
+
+class Bridge(z.ZMQWebSocketBridge):
+    def make_app(self):
+        app = super().make_app()
+        listen = app.listen
+
+        def listen_on_host(port, **kw):
+            return listen(port, address=http_host, **kw)
+
+        app.listen = listen_on_host
+        return app
+
+
+def watch_parent():
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(0)
+
+
+bridge = Bridge(host="127.0.0.1")
+shown = "[" + http_host + "]" if ":" in http_host else http_host
+web_url = "http://%s:%d/static/" % (shown, bridge.fileserver_port)
+threading.Thread(target=watch_parent, daemon=True).start()
+print("zmq_url=" + bridge.zmq_url, flush=True)
+print("web_url=" + web_url, flush=True)
+devnull = os.open(os.devnull, os.O_WRONLY)
+os.dup2(devnull, 1)  # the parent stops reading after the two lines above
+try:
+    bridge.run()
+except KeyboardInterrupt:
+    pass
+"""
+
+_LOOPBACK_NAMES = ("localhost", "localhost.localdomain", "ip6-localhost")
+
+
+def _is_loopback(host: str) -> bool:
+    if host.lower() in _LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def _start_server(host: str, timeout: float = 30.0) -> tuple[subprocess.Popen, str, str]:
+    """Start a MeshCat server bound to ``host``; return (process, zmq_url, web_url)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-c", _SERVER_SCRIPT, host, str(os.getpid())],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+    )
+    urls: dict[str, str] = {}
+    buf = b""
+    fd = proc.stdout.fileno()
+    deadline = time.monotonic() + timeout
+    try:
+        while len(urls) < 2:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise FtcPinError(f"the MeshCat server did not start within {timeout:g} s")
+            ready, _, _ = select.select([fd], [], [], left)
+            if not ready:
+                continue
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                raise FtcPinError(
+                    f"the MeshCat server on {host} exited with status {proc.wait(timeout=5)} "
+                    "before it was ready (is the address one of this machine's?)"
+                )
+            buf += chunk
+            *lines, buf = buf.split(b"\n")
+            for line in lines:
+                key, _, value = line.decode("utf-8", "replace").strip().partition("=")
+                if key in ("zmq_url", "web_url"):
+                    urls[key] = value
+    except BaseException:
+        _stop(proc)
+        raise
+    proc.stdout.close()  # nothing more is read: the server's later output is dropped
+    return proc, urls["zmq_url"], urls["web_url"]
+
+
+def _stop(proc: subprocess.Popen | None) -> None:
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:  # pragma: no cover
+        proc.kill()
+        proc.wait()
+
+
+class _Window:
+    """A MeshCat window that keeps the scene here, and forwards it to a live server if any.
+
+    It replaces ``meshcat.visualizer.ViewerWindow``: the scene tree is recorded as
+    the MeshCat server records it, so :meth:`get_scene` writes the static HTML
+    without asking a server (or without one at all).
+    """
+
+    def __init__(self, zmq_url: str | None, web_url: str | None, server_proc=None) -> None:
+        import zmq
+        from meshcat.servers.tree import SceneTree
+
+        self.tree = SceneTree()
+        self.animation: bytes | None = None
+        self.zmq_url = zmq_url
+        self.web_url = web_url
+        self.server_proc = server_proc
+        self.zmq_socket = None
+        if zmq_url is not None:
+            self._context = zmq.Context.instance()
+            self.zmq_socket = self._context.socket(zmq.REQ)
+            self.zmq_socket.connect(zmq_url)
+            if web_url is None:  # an existing server: ask it (quietly) for its address
+                self.zmq_socket.send(b"url")
+                self.web_url = self.zmq_socket.recv().decode("utf-8")
+                # as meshcat does: reconnect after asking for the URL
+                self.zmq_socket.close(linger=0)
+                self.zmq_socket = self._context.socket(zmq.REQ)
+                self.zmq_socket.connect(zmq_url)
+
+    def send(self, command) -> None:
+        import umsgpack
+        from meshcat.servers.tree import SceneTree, find_node
+
+        data = command.lower()
+        packed = umsgpack.packb(data)
+        kind = data["type"]
+        if self.zmq_socket is not None:
+            self.zmq_socket.send_multipart([kind.encode(), data["path"].encode(), packed])
+            self.zmq_socket.recv()
+        path = [p for p in data["path"].split("/") if p]
+        if kind == "set_animation":
+            self.animation = packed
+        elif kind == "delete":
+            if path:
+                parent = find_node(self.tree, path[:-1])
+                parent.pop(path[-1], None)
+            else:
+                self.tree = SceneTree()
+                self.animation = None
+        else:
+            node = find_node(self.tree, path)
+            if kind == "set_transform":
+                node.transform = packed
+            elif kind == "set_object":
+                node.object = packed
+                node.properties = []
+            elif kind == "set_property":
+                node.properties.append(packed)
+
+    def get_scene(self) -> str:
+        """The scene as one self-contained HTML page (as meshcat's ``static_html``)."""
+        import base64
+
+        import meshcat
+        from meshcat.servers.tree import walk
+
+        def create_command(data: bytes) -> str:  # as meshcat.servers.zmqserver does
+            return (
+                '\nfetch("data:application/octet-binary;base64,'
+                + base64.b64encode(data).decode("utf-8")
+                + '")\n    .then(res => res.arrayBuffer())\n'
+                "    .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));\n"
+            )
+
+        parts = []
+        for node in walk(self.tree):
+            if node.object is not None:
+                parts.append(create_command(node.object))
+            parts.extend(create_command(p) for p in node.properties)
+            if node.transform is not None:
+                parts.append(create_command(node.transform))
+        if self.animation is not None:  # last: after the objects it moves
+            parts.append(create_command(self.animation))
+        js = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(
+            encoding="utf-8"
+        )
+        return (
+            "<!DOCTYPE html>\n<html>\n<head><meta charset=utf-8><title>MeshCat</title></head>\n"
+            '<body>\n<div id="meshcat-pane"></div>\n<script>\n'
+            + js
+            + '\n</script>\n<script>\nvar viewer = new MeshCat.Viewer(document.getElementById("'
+            'meshcat-pane"));\n'
+            + "".join(parts)
+            + "\n</script>\n<style>body {margin: 0;} #meshcat-pane {width: 100vw; "
+            "height: 100vh; overflow: hidden;}</style>\n</body>\n</html>\n"
+        )
+
+    def open(self) -> None:  # pragma: no cover - needs a browser
+        import webbrowser
+
+        webbrowser.open(self.web_url, new=2)
+
+    def close(self) -> None:
+        if self.zmq_socket is not None:
+            self.zmq_socket.close(linger=0)
+            self.zmq_socket = None
+        _stop(self.server_proc)
+        self.server_proc = None
+
+
 def _rot_z(angle: float) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = pin.utils.rotate("z", angle)
@@ -91,9 +349,14 @@ class FaultViewer:
 
     Args:
         robot: the arm (its visual geometry is loaded now).
-        zmq_url: connect to a running ``meshcat-server``; ``None`` starts one on
-            127.0.0.1.
+        zmq_url: connect to a running ``meshcat-server`` instead of starting one.
+        host: the address the viewer's own server listens on (every port).
+            ``"127.0.0.1"`` by default; anything else makes the viewer reachable
+            from the network and is warned about.
+        live: ``False`` starts no server and opens no port: the scene stays in this
+            process, for :meth:`save_html` (the ``ftc-pin animate`` default).
         ghost: show the reference as a translucent arm.
+        meshes: ``"visual"`` or ``"collision"`` meshes for the arm.
         open: open the viewer in a browser (off by default: headless).
     """
 
@@ -102,46 +365,144 @@ class FaultViewer:
         robot: Robot,
         *,
         zmq_url: str | None = None,
+        host: str = "127.0.0.1",
+        live: bool = True,
         ghost: bool = True,
         meshes: str = "visual",
         open: bool = False,
     ) -> None:
         meshcat, MeshcatVisualizer = _import_meshcat()
+        if not isinstance(host, str) or not host.strip():
+            raise FtcPinError(f"host = {host!r}: expected an address such as '127.0.0.1'")
+        if open and not live:
+            raise FtcPinError("open=True needs a live viewer (live=True)")
         self._mc = meshcat
         self.robot = robot
         self.model = robot.model
+        self.live = bool(live)
         # the arm in its own colours; the red fault copy and the ghost use the lighter
         # collision meshes where the URDF has them (a shared replay stays small)
         main = robot.geometry_model(meshes)
         light = robot.geometry_model("collision")
         if light.ngeoms == 0:
             light = main
-        self.vis = meshcat.Visualizer(zmq_url=zmq_url)
-        self.vis.delete()
-        specs = [("robot", main, None), ("fault", light, FAULT_RGBA)]
-        if ghost:
-            specs.append(("ghost", light, GHOST_RGBA))
-        self._layers: dict[str, tuple[object, pin.GeometryModel, list[tuple[str, int]]]] = {}
-        for name, geom, color in specs:
-            viz = MeshcatVisualizer(self.model, pin.GeometryModel(), geom)
-            viz.initViewer(viewer=self.vis, loadModel=False)
-            viz.loadViewerModel(rootNodeName=name, visual_color=list(color) if color else None)
-            names = [(g.name, int(g.parentJoint)) for g in geom.geometryObjects]
-            self._layers[name] = (viz, geom, names)
-        self.ghost = ghost
-        for gname, _ in self._layers["fault"][2]:
-            self.vis[f"fault/visuals/{gname}"].set_property("visible", False)
-        # MeshCat's default camera looks along -x; turn it to look along +y, so that an
-        # arm moving in the x-z plane (the paper's two-link arm) is seen face-on
-        self.vis["/Cameras/default"].set_transform(_rot_z(-np.pi / 2))
+        if not live:
+            window = _Window(None, None)
+        elif zmq_url is not None:
+            window = _Window(zmq_url, None)
+        else:
+            if not _is_loopback(host):
+                warnings.warn(
+                    f"the MeshCat viewer listens on {host}: it is reachable from the network, "
+                    "and anyone who can reach it can watch and drive the scene; "
+                    "use host='127.0.0.1' (the default) to keep it on this machine",
+                    UserWarning,
+                    stacklevel=2,
+                )
+            proc, zurl, wurl = _start_server(host)
+            try:
+                window = _Window(zurl, wurl, proc)
+            except BaseException:
+                _stop(proc)
+                raise
+        self._window = window
+        try:
+            self.vis = meshcat.Visualizer(window=window)
+            self.vis.delete()
+            specs = [("robot", main, None), ("fault", light, FAULT_RGBA)]
+            if ghost:
+                specs.append(("ghost", light, GHOST_RGBA))
+            self._layers: dict[str, tuple[object, pin.GeometryModel, list[tuple[str, int]]]] = {}
+            for name, geom, color in specs:
+                viz = MeshcatVisualizer(self.model, pin.GeometryModel(), geom)
+                with contextlib.redirect_stdout(io.StringIO()):
+                    viz.initViewer(viewer=self.vis, loadModel=False)
+                viz.loadViewerModel(rootNodeName=name, visual_color=list(color) if color else None)
+                names = [(g.name, int(g.parentJoint)) for g in geom.geometryObjects]
+                self._layers[name] = (viz, geom, names)
+            self.ghost = ghost
+            for gname, _ in self._layers["fault"][2]:
+                self.vis[f"fault/visuals/{gname}"].set_property("visible", False)
+            # the 0.5 m axis triad at the origin hides a small arm; the grid stays
+            self.vis["/Axes"].set_property("visible", False)
+            self.frame_camera([self.robot.neutral()])
+        except BaseException:
+            window.close()
+            raise
         if open:  # pragma: no cover - needs a browser
-            self.vis.open()
+            window.open()
 
     # ---------------------------------------------------------------- basics
     @property
     def url(self) -> str:
-        """The viewer's address (http://127.0.0.1:PORT/static/)."""
-        return self.vis.url()
+        """The live viewer's address (http://127.0.0.1:PORT/static/)."""
+        if self._window.web_url is None:
+            raise FtcPinError("this viewer is not live (live=False): it has no address")
+        return self._window.web_url
+
+    @property
+    def server_pid(self) -> int | None:
+        """The process id of the MeshCat server this viewer started, if any."""
+        proc = self._window.server_proc
+        return None if proc is None else proc.pid
+
+    def framing(self, qs: Sequence[np.ndarray], *, fov: float = 40.0) -> dict[str, object]:
+        """Camera target and position that show the arm in every configuration of ``qs``.
+
+        The target is the centre of the bounding box of the arm's frames and
+        geometry origins; the camera looks along +y (an arm moving in the x-z plane
+        is seen face-on), slightly from above, from far enough for the box's
+        bounding sphere to fill most of the vertical field of view ``fov`` [deg].
+        """
+        data = self.model.createData()
+        geom = self._layers["robot"][1]
+        gdata = pin.GeometryData(geom)
+        pts = []
+        for q in qs:
+            pin.framesForwardKinematics(self.model, data, self.robot.configuration(q))
+            pin.updateGeometryPlacements(self.model, data, geom, gdata)
+            # copies: Pinocchio's translations are views into data that the next q overwrites
+            pts.extend(np.array(f.translation, dtype=float) for f in data.oMf)
+            pts.extend(np.array(m.translation, dtype=float) for m in gdata.oMg)
+        pts = np.asarray(pts, dtype=float)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (-np.ones(3), np.ones(3))
+        centre = 0.5 * (lo + hi)
+        # links have thickness: pad the box of their origins
+        radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.05
+        radius = max(radius, 0.1)
+        dist = 1.15 * radius / math.sin(math.radians(fov) / 2)
+        elev = math.radians(15.0)
+        direction = np.array([0.0, -math.cos(elev), math.sin(elev)])
+        return {
+            "target": [float(x) for x in centre],
+            "position": [float(x) for x in centre + dist * direction],
+            "fov": float(fov),
+            "radius": radius,
+        }
+
+    def frame_camera(self, qs: Sequence[np.ndarray]) -> dict[str, object]:
+        """Point the live view's camera at the arm (configurations ``qs``).
+
+        MeshCat's camera orbits the world origin, so the live view looks at the
+        origin from the distance that shows the arm; a saved replay also orbits
+        the arm's centre (see :meth:`save_html`).
+        """
+        f = self.framing(qs)
+        # MeshCat's default camera looks along -x; turn it to look along +y, so that an
+        # arm moving in the x-z plane (the paper's two-link arm) is seen face-on
+        self.vis["/Cameras/default"].set_transform(_rot_z(-np.pi / 2))
+        target, position = np.asarray(f["target"]), np.asarray(f["position"])
+        # the farthest point of the arm's sphere from the origin, seen with a 75 deg fov
+        reach = float(np.linalg.norm(target)) + float(f["radius"])
+        dist = 1.15 * reach / math.sin(math.radians(75.0) / 2)
+        d = position - target
+        d /= np.linalg.norm(d)
+        # in the camera's parent frame (rotated: world = Rz(-90) Rx(90) local):
+        # local (a, b, c) is world (-c, -a, b)
+        local = dist * np.array([-d[1], d[2], -d[0]])
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", local.tolist())
+        return f
 
     def _geometry_transforms(self, layer: str, q: np.ndarray) -> list[np.ndarray]:
         from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
@@ -206,6 +567,8 @@ class FaultViewer:
 
     def play(self, result: SimulationResult, *, speed: float = 1.0, fps: float = 30.0) -> None:
         """Play a result live: real time at ``speed = 1``."""
+        if self._window.zmq_socket is None:
+            raise FtcPinError("this viewer is not live (live=False): use save_html instead")
         if not (speed > 0 and fps > 0):
             raise FtcPinError(f"speed = {speed!r} and fps = {fps!r}: expected values > 0")
         step = max(1, int(round(speed / (fps * result.dt))))
@@ -253,19 +616,28 @@ class FaultViewer:
         path: str | Path,
         *,
         fps: float = 30.0,
-        autoplay: bool = False,
+        autoplay: bool = True,
+        loop: bool = True,
     ) -> Path:
         """Write the run as one self-contained HTML file that plays offline.
 
-        Open it in a browser and press play in the Animations panel (or pass
-        ``autoplay=True``).
+        The replay plays as soon as it is opened and loops (``autoplay=False``: it
+        waits for "play" in MeshCat's Animations panel; ``loop=False``: it plays
+        once). The camera orbits the arm's centre, from far enough to show the arm
+        through the whole run.
         """
+        if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+            raise FtcPinError(f"fps = {fps!r}: expected a finite number > 0")
         anim = self.animation(result, fps=fps)
         self.display(result.q[0], result.q_ref[0], tuple(j - 1 for j in self._faulted(result, 0)))
-        self.vis.set_animation(anim, play=autoplay)
-        html = self.vis.static_html()
+        self.vis.set_animation(anim, play=bool(autoplay), repetitions=math.inf if loop else 1)
+        step = max(1, len(result.t) // 60)
+        qs = list(result.q[::step]) + list(result.q_ref[::step])
+        framing = self.frame_camera(qs)
+        html = self._window.get_scene()
         cue = _CUE_HTML.replace("__SCHEDULE__", json.dumps(self._cue_schedule(result)))
-        html = html.replace("</body>", cue + "\n</body>", 1)
+        camera = _CAMERA_HTML.replace("__FRAMING__", json.dumps(framing))
+        html = html.replace("</body>", camera + cue + "\n</body>", 1)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(html, encoding="utf-8")
@@ -273,16 +645,7 @@ class FaultViewer:
 
     def close(self) -> None:
         """Stop the MeshCat server this viewer started (if it started one)."""
-        proc = getattr(self.vis.window, "server_proc", None)
-        if proc is not None and proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except Exception:  # pragma: no cover
-                proc.kill()
-        sock = getattr(self.vis.window, "zmq_socket", None)
-        if sock is not None:
-            sock.close(linger=0)
+        self._window.close()
 
     def __enter__(self) -> FaultViewer:
         return self

@@ -2,11 +2,14 @@
 
 ``reproduce`` and ``campaign`` (and the scripts) hand it a picklable function
 and a list of picklable items; it yields ``(index, result)`` as each run
-finishes. Progress is a bar on a terminal and periodic log lines otherwise
-(logger ``"ftc_pin"``; ``ftc-pin --log FILE`` also writes them to a file).
-On SIGINT or SIGTERM it stops cleanly: pending runs are cancelled, worker
-processes are ended, and :class:`Interrupted` is raised in the caller, which
-keeps every result it already received.
+finishes. Progress is a bar on a terminal and, otherwise, a log line every
+:data:`PROGRESS_EVERY` seconds (done/total, rate, ETA) on logger ``"ftc_pin"``,
+whether or not a run finished in between; ``ftc-pin --log FILE`` also writes
+them to a file (on a terminal too). On SIGINT or SIGTERM it stops cleanly:
+pending runs are cancelled, worker processes are ended (a further signal during
+that is ignored), and :class:`Interrupted` is raised in the caller, which keeps
+every result it already received. Workers ignore SIGINT (a Ctrl-C reaches the
+whole process group; the parent ends them) and exit if their parent dies.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -24,13 +28,19 @@ from typing import Any, TypeVar
 
 from tqdm.auto import tqdm
 
-from ..exceptions import FtcPinError, GainError
+from ..exceptions import ArgumentError, FtcPinError
 
-__all__ = ["Interrupted", "Progress", "check_workers", "run_all"]
+__all__ = ["PROGRESS_EVERY", "Interrupted", "Progress", "check_workers", "run_all"]
 
 log = logging.getLogger("ftc_pin")
 
 T = TypeVar("T")
+
+#: seconds between two progress log lines (``ftc-pin --progress-every`` sets it)
+PROGRESS_EVERY = 10.0
+
+#: ``extra`` of progress records that only files should get (a bar is on the terminal)
+FILE_ONLY = {"ftc_pin_progress": "file"}
 
 
 class Interrupted(FtcPinError, RuntimeError):
@@ -46,59 +56,95 @@ def check_workers(workers: object) -> int:
     if workers is None:
         return os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise GainError("workers", workers, "an integer >= 1 (or omit it for all cores)")
+        raise ArgumentError("workers", workers, "an integer >= 1 (or omit it for all cores)")
     return workers
 
 
-class Progress:
-    """Done/total, rate and ETA: a tqdm bar on a terminal, log lines every ``every`` s otherwise."""
+def _logs_to_file() -> bool:
+    lg: logging.Logger | None = log
+    while lg is not None:
+        if any(isinstance(h, logging.FileHandler) for h in lg.handlers):
+            return True
+        lg = lg.parent if lg.propagate else None
+    return False
 
-    def __init__(self, total: int, desc: str, *, enabled: bool | None = None, every: float = 10.0):
+
+class Progress:
+    """Done/total, rate and ETA: a tqdm bar on a terminal, log lines every ``every`` s otherwise.
+
+    The log lines come from a timer thread, so a long run does not silence them;
+    one more line is logged when the last run is done. On a terminal, the lines
+    still go to log files (records marked with :data:`FILE_ONLY`).
+    """
+
+    def __init__(
+        self, total: int, desc: str, *, enabled: bool | None = None, every: float | None = None
+    ):
         self.total = int(total)
         self.desc = desc
         self.done = 0
         self._t0 = time.perf_counter()
-        self._last = self._t0
-        self._every = every
+        self._every = float(PROGRESS_EVERY if every is None else every)
         tty = sys.stderr.isatty()
         self._bar = None
-        self._log = enabled is not False and not tty
+        self._extra: dict[str, str] | None = None
+        self._log = enabled is not False and (not tty or _logs_to_file())
         if enabled is not False and tty:
             self._bar = tqdm(total=total, desc=desc, unit="run")
+            self._extra = FILE_ONLY
+        self._stop = threading.Event()
+        self._thread = None
         if self._log:
-            log.info("%s: %d runs to do", desc, self.total)
+            log.info("%s: %d runs to do", desc, self.total, extra=self._extra)
+            if self.total and self._every > 0:
+                self._thread = threading.Thread(
+                    target=self._tick, name="ftc_pin progress", daemon=True
+                )
+                self._thread.start()
 
     def line(self) -> str:
         """The progress as one line of text."""
         el = time.perf_counter() - self._t0
-        rate = self.done / el if el > 0 else 0.0
-        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        done = self.done
+        rate = done / el if el > 0 else 0.0
+        left = (self.total - done) / rate if rate > 0 else math.inf
         eta = f"{left:.0f} s" if math.isfinite(left) else "?"
-        pct = 100.0 * self.done / self.total if self.total else 100.0
+        pct = 100.0 * done / self.total if self.total else 100.0
         return (
-            f"{self.desc}: {self.done}/{self.total} done ({pct:.0f} %), "
+            f"{self.desc}: {done}/{self.total} done ({pct:.0f} %), "
             f"{rate:.2f} runs/s, elapsed {el:.0f} s, ETA {eta}"
         )
+
+    def _tick(self) -> None:
+        while not self._stop.wait(self._every):
+            if self.done < self.total:
+                log.info("%s", self.line(), extra=self._extra)
 
     def update(self, n: int = 1) -> None:
         self.done += n
         if self._bar is not None:
             self._bar.update(n)
-        now = time.perf_counter()
-        if self._log and (now - self._last >= self._every or self.done == self.total):
-            self._last = now
-            log.info("%s", self.line())
+        if self._log and self.done == self.total:
+            log.info("%s", self.line(), extra=self._extra)
 
     def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
         if self._bar is not None:
             self._bar.close()
 
 
 class _SignalGuard:
-    """Turn SIGINT and SIGTERM into :class:`Interrupted` in the main thread while active."""
+    """Turn SIGINT and SIGTERM into :class:`Interrupted` in the main thread while active.
+
+    Only the first signal raises: a second one (an impatient Ctrl-C) while the
+    workers are being ended is ignored, so that the clean-up is not cut short.
+    """
 
     def __enter__(self) -> _SignalGuard:
         self._old: dict[int, Any] = {}
+        self.signum: int | None = None
         try:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._old[sig] = signal.signal(sig, self._raise)
@@ -106,8 +152,10 @@ class _SignalGuard:
             self._old = {}
         return self
 
-    @staticmethod
-    def _raise(signum: int, frame: object) -> None:
+    def _raise(self, signum: int, frame: object) -> None:
+        if self.signum is not None:
+            return
+        self.signum = signum
         raise Interrupted(signum)
 
     def __exit__(self, *exc: object) -> None:
@@ -115,10 +163,23 @@ class _SignalGuard:
             signal.signal(sig, old)
 
 
-def _ignore_sigint() -> None:  # pragma: no cover - runs in the workers
+def _watch_parent(parent: int) -> None:  # pragma: no cover - runs in the workers
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def _worker_init(parent: int) -> None:  # pragma: no cover - runs in the workers
     # workers leave signals to the parent, which ends them; a Ctrl-C in the
     # terminal reaches the whole process group and must not kill a worker mid-write
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # tqdm would make a multiprocessing lock (a named semaphore) here; a worker ended
+    # by the parent could not free it, and Python warns of "leaked semaphore objects"
+    from tqdm import tqdm as _tqdm
+
+    _tqdm.set_lock(threading.RLock())
+    # a worker whose parent is gone (SIGKILL) would wait on its queue forever
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
 def run_all(
@@ -147,6 +208,9 @@ def run_all(
         FtcPinError: the scheduler cannot be reached (the message names it).
     """
     n = check_workers(workers)
+    t = scheduler_timeout
+    if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 < t < math.inf):
+        raise ArgumentError("scheduler_timeout", t, "a finite number of seconds > 0")
     bar = Progress(len(items), desc, enabled=progress)
     try:
         with _SignalGuard():
@@ -166,7 +230,9 @@ def run_all(
 
 
 def _pool(fn, items, n, bar) -> Iterator[tuple[int, Any]]:
-    pool = ProcessPoolExecutor(n, mp_context=get_context("spawn"), initializer=_ignore_sigint)
+    pool = ProcessPoolExecutor(
+        n, mp_context=get_context("spawn"), initializer=_worker_init, initargs=(os.getpid(),)
+    )
     futures = {}
     try:
         futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
@@ -178,14 +244,18 @@ def _pool(fn, items, n, bar) -> Iterator[tuple[int, Any]]:
                 bar.update()
                 yield futures[fut], out
     except BaseException:
-        for fut in futures:
-            fut.cancel()
-        procs = list(getattr(pool, "_processes", {}).values())
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        manager = getattr(pool, "_executor_manager_thread", None)
         pool.shutdown(wait=False, cancel_futures=True)
         for p in procs:  # end the workers still computing
             p.terminate()
         for p in procs:
             p.join(timeout=5)
+            if p.is_alive():  # pragma: no cover - SIGTERM is not caught by the workers
+                p.kill()
+                p.join(timeout=5)
+        if manager is not None:  # it sees the workers gone and frees the pool's queues
+            manager.join(timeout=5)
         raise
     else:
         pool.shutdown(wait=True)
@@ -200,12 +270,19 @@ def _dask(fn, items, scheduler, timeout, bar) -> Iterator[tuple[int, Any]]:
             "--scheduler needs dask.distributed: pip install 'ftc_pin[dask]'"
         ) from None
     if not isinstance(scheduler, str) or "://" not in scheduler:
-        raise GainError("scheduler", scheduler, "a Dask scheduler address such as tcp://host:8786")
+        raise ArgumentError(
+            "scheduler", scheduler, "a Dask scheduler address such as tcp://host:8786"
+        )
     try:
         client = Client(scheduler, timeout=timeout)
-    except (OSError, TimeoutError, ValueError) as exc:
+    except ValueError as exc:  # distributed: "missing port number", "unknown address scheme"
+        raise ArgumentError(
+            "scheduler", scheduler, f"a Dask scheduler address such as tcp://host:8786 ({exc})"
+        ) from None
+    except (OSError, TimeoutError) as exc:  # distributed: "Timed out trying to connect ..."
         raise FtcPinError(
-            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s: {exc}"
+            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s "
+            f"({type(exc).__name__}: {exc}); is it running, and is the address right?"
         ) from None
     with client:
         futures = [client.submit(fn, item, pure=False) for item in items]
