@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_pin import DivergenceError, DSMCGains
-from ftc_pin.analysis.plots import _plt, plot_errors, plot_torques, plot_tracking
+from ftc_pin.analysis.plots import plot_errors, plot_torques, plot_tracking, pyplot
 from ftc_pin.studies.panda import panda_fault_scenario
 
 
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    plt = _plt()
+    plt = pyplot()
     for fig, name in (
         (plot_tracking(res, joints=[1, 3, 5]), "tracking"),
         (plot_errors([res], labels=[args.law], position_band=0.01), "errors"),

@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from ftc_pin import DSMCGains
-from ftc_pin.analysis.plots import _plt, plot_torques, plot_tracking
+from ftc_pin.analysis.plots import plot_torques, plot_tracking, pyplot
 from ftc_pin.studies.paper.cases import PAPER_CASES, PAPER_FAULT_TIME, paper_scenario
 
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    plt = _plt()
+    plt = pyplot()
     for fig, name in (
         (plot_tracking(res, labels=[args.gains]), "tracking"),
         (plot_torques(res, labels=[args.gains]), "torque"),

@@ -1,4 +1,10 @@
-"""Figures of simulation results (matplotlib, imported lazily, Agg-safe)."""
+"""Figures of simulation results (matplotlib, imported lazily, Agg-safe).
+
+Every figure carries 150 dpi (a PNG written with ``fig.savefig(path)`` is 150 dpi
+whatever the style around the call), keeps its legend outside the axes (below
+them), and stays a readable size on a page: many joints wrap into a grid.
+:func:`pyplot` is the Agg-safe ``matplotlib.pyplot`` the examples use.
+"""
 
 from __future__ import annotations
 
@@ -12,21 +18,37 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from ..sim.result import SimulationResult
 
-__all__ = ["plot_estimates", "plot_result", "plot_torques", "plot_tracking"]
+__all__ = [
+    "DPI",
+    "plot_errors",
+    "plot_estimates",
+    "plot_result",
+    "plot_torques",
+    "plot_tracking",
+    "pyplot",
+]
+
+#: resolution of every figure (and so of every PNG written from one)
+DPI = 150
 
 _STYLE = {
-    "figure.dpi": 110,
-    "savefig.dpi": 150,
+    # the figure itself carries the dpi: savefig() usually runs after the style context
+    "figure.dpi": DPI,
+    "savefig.dpi": DPI,
     "font.size": 9,
     "axes.grid": True,
     "grid.alpha": 0.3,
     "axes.spines.top": False,
     "axes.spines.right": False,
-    "legend.frameon": False,
+    "legend.frameon": True,
+    "legend.framealpha": 0.9,
+    "legend.edgecolor": "0.8",
+    "legend.fontsize": 8,
 }
 
 
-def _plt():
+def pyplot():
+    """``matplotlib.pyplot``, on the Agg backend when no GUI toolkit is available."""
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
@@ -37,6 +59,19 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+#: the former private name of :func:`pyplot` (kept for scripts that use it)
+_plt = pyplot
+
+
+def _legend_below(fig, ax, ncol: int | None = None) -> None:
+    """One legend for the figure, below the axes (never on the curves)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return
+    n = len(labels) if ncol is None else ncol
+    fig.legend(handles, labels, loc="outside lower center", ncol=max(1, min(n, 4)))
 
 
 def _mark_fault(ax, result: SimulationResult) -> None:
@@ -63,7 +98,7 @@ def plot_tracking(
     One column per joint, rows: position, speed. The reference is dashed
     black; the fault onset a dotted red line.
     """
-    plt = _plt()
+    plt = pyplot()
     runs = [results] if not isinstance(results, Sequence) else list(results)
     names = _labels(runs, labels)
     first = runs[0]
@@ -87,7 +122,7 @@ def plot_tracking(
                 _mark_fault(ax, first)
                 ax.set_ylabel(f"{'position' if qty == 'q' else 'speed'} {jn} [{unit}]")
             axes[-1, c].set_xlabel("time [s]")
-        axes[0, 0].legend(loc="best", fontsize=8)
+        _legend_below(fig, axes[0, 0])
         if title:
             fig.suptitle(title)
     return fig
@@ -108,7 +143,7 @@ def plot_torques(
     """
     from .metrics import moving_average as _moving_average
 
-    plt = _plt()
+    plt = pyplot()
     runs = [results] if not isinstance(results, Sequence) else list(results)
     names = _labels(runs, labels)
     first = runs[0]
@@ -140,7 +175,7 @@ def plot_torques(
             lo, hi = _robust_limits([res.tau_cmd[:, j] for res in runs])
             ax.set_ylim(lo, hi)
         axes[-1, 0].set_xlabel("time [s]")
-        axes[0, 0].legend(loc="upper right", fontsize=8)
+        _legend_below(fig, axes[0, 0])
         if title:
             fig.suptitle(title)
     return fig
@@ -160,7 +195,7 @@ def plot_estimates(
     title: str | None = None,
 ) -> Figure:
     """The adaptive estimates K_hat and xi_hat over time."""
-    plt = _plt()
+    plt = pyplot()
     with plt.rc_context(_STYLE):
         fig, axes = plt.subplots(1, 2, figsize=(8.0, 3.0), layout="constrained")
         for i, (res, name) in enumerate(zip(results, labels)):
@@ -174,7 +209,7 @@ def plot_estimates(
         axes[1].set_ylabel(r"$\hat\xi$")
         for ax in axes:
             ax.set_xlabel("time [s]")
-        axes[1].legend(fontsize=7, loc="best")
+        _legend_below(fig, axes[1])
         if title:
             fig.suptitle(title)
     return fig
@@ -186,29 +221,44 @@ def plot_errors(
     labels: Sequence[str],
     position_band: float | None = None,
     title: str | None = None,
+    ncols: int = 4,
 ) -> Figure:
-    """|q - q_ref| per joint on a log scale, with the tolerance band."""
-    plt = _plt()
+    """|q - q_ref| per joint on a log scale, with the tolerance band.
+
+    One panel per joint, ``ncols`` panels a row at most (the Panda's seven joints
+    are a 4 x 2 grid), one legend below.
+    """
+    plt = pyplot()
     first = results[0]
+    nv = first.robot.nv
+    ncol = max(1, min(int(ncols), nv))
+    nrow = -(-nv // ncol)
     with plt.rc_context(_STYLE):
         fig, axes = plt.subplots(
-            1,
-            first.robot.nv,
-            figsize=(3.6 * first.robot.nv, 3.0),
+            nrow,
+            ncol,
+            figsize=(2.9 * ncol + 0.4, 2.3 * nrow + 0.7),
             squeeze=False,
+            sharex=True,
             layout="constrained",
         )
-        for j in range(first.robot.nv):
-            ax = axes[0, j]
+        for ax in axes.flat[nv:]:
+            ax.set_visible(False)
+        for j in range(nv):
+            ax = axes.flat[j]
             for i, (res, name) in enumerate(zip(results, labels)):
                 ax.semilogy(res.t, np.abs(res.z[:, j]) + 1e-12, color=f"C{i}", lw=0.8, label=name)
             if position_band:
-                ax.axhline(position_band, color="k", lw=0.8, ls="--")
+                ax.axhline(position_band, color="k", lw=0.8, ls="--", label="band")
             _mark_fault(ax, first)
             ax.set_ylim(1e-6, None)
-            ax.set_xlabel("time [s]")
-            ax.set_ylabel(f"|z| {first.robot.joint_names[j]} [rad]")
-        axes[0, 0].legend(fontsize=7)
+            ax.set_title(first.robot.joint_names[j], fontsize=9)
+            if j % ncol == 0:
+                ax.set_ylabel("|z| [rad]")
+            if j + ncol >= nv:
+                ax.set_xlabel("time [s]")
+                ax.xaxis.set_tick_params(labelbottom=True)
+        _legend_below(fig, axes.flat[0])
         if title:
             fig.suptitle(title)
     return fig

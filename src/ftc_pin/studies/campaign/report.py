@@ -12,16 +12,17 @@ __all__ = ["report", "summarize"]
 
 
 def summarize(df):
-    """Per robot and controller: runs, recovery rate, median fault-tolerance time, median RMS."""
+    """Per robot, plant and controller: runs, recovery rate, median times and errors."""
     pd = pandas()
     faulted = df[df["fault_kind"] != "none"]
     rows: list[dict[str, object]] = []
-    for (robot, ctrl), g in faulted.groupby(["robot", "controller"], sort=True):
+    for (robot, plant, ctrl), g in faulted.groupby(["robot", "plant", "controller"], sort=True):
         ok = g[g["status"] == "ok"]
         rec = g["recovered"].astype(bool)
         rows.append(
             {
                 "robot": robot,
+                "plant": plant,
                 "controller": ctrl,
                 "runs": len(g),
                 "diverged or failed": int((g["status"] != "ok").sum()),
@@ -35,6 +36,7 @@ def summarize(df):
         )
     columns = [
         "robot",
+        "plant",
         "controller",
         "runs",
         "diverged or failed",
@@ -70,9 +72,11 @@ def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
 
 
 def _plots(df, out: Path) -> list[Path]:
-    from ...analysis.plots import _STYLE, _plt
+    import numpy as np
 
-    plt = _plt()
+    from ...analysis.plots import _STYLE, pyplot
+
+    plt = pyplot()
     files = []
     faulted = df[df["fault_kind"] != "none"]
     markers = "osD^vP*X"
@@ -128,15 +132,52 @@ def _plots(df, out: Path) -> list[Path]:
             fig.savefig(p)
             plt.close(fig)
             files.append(p)
-            fig, ax = plt.subplots(figsize=(6.0, 3.0), layout="constrained")
-            data, labels = [], []
-            for ctrl, gc in g.groupby("controller"):
-                ft = gc.loc[gc["recovered"].astype(bool), "fault_tolerance_time"]
-                data.append(ft.to_numpy(dtype=float))
-                labels.append(f"{ctrl} (n={len(ft)})")
-            ax.boxplot(data, orientation="horizontal", tick_labels=labels)
-            ax.set_xlabel("fault-tolerance time of recovered runs [s]")
-            fig.suptitle(f"{robot}: fault-tolerance time")
+            # a run that never leaves its bands has a fault-tolerance time of 0: those
+            # are counted in the labels, and only the runs that left the bands and came
+            # back are drawn, one dot each, on a log axis (a boxplot was mostly zeros)
+            ctrls_g = sorted(g["controller"].unique())
+            fig, ax = plt.subplots(figsize=(6.4, 0.9 + 0.55 * len(ctrls_g)), layout="constrained")
+            rng = np.random.default_rng(0)
+            labels, drawn = [], []
+            for i, ctrl in enumerate(ctrls_g):
+                gc = g[g["controller"] == ctrl]
+                rec = gc["recovered"].astype(bool)
+                ft = gc.loc[rec, "fault_tolerance_time"].to_numpy(dtype=float)
+                left = ft[ft > 0]
+                stayed = int((ft <= 0).sum())
+                lost = int((~rec).sum())
+                labels.append(
+                    f"{ctrl}\n{len(left)} back, {stayed} never left, {lost} not recovered"
+                )
+                if len(left):
+                    y = i + rng.uniform(-0.18, 0.18, len(left))
+                    ax.plot(left, y, "o", ms=3.5, alpha=0.6, color=f"C{i}", mec="none")
+                    med = float(np.median(left))
+                    ax.plot([med, med], [i - 0.3, i + 0.3], color="k", lw=1.5)
+                    drawn.extend(left.tolist())
+            ax.set_yticks(range(len(ctrls_g)), labels, fontsize=7)
+            ax.set_ylim(-0.6, len(ctrls_g) - 0.4)
+            ax.invert_yaxis()
+            if drawn:
+                from matplotlib.ticker import FuncFormatter, LogLocator
+
+                ax.set_xscale("log")
+                ax.set_xlim(min(drawn) / 1.6, max(drawn) * 1.6)
+                plain = FuncFormatter(lambda x, _: f"{x:g}")
+                ax.xaxis.set_major_formatter(plain)
+                ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+                ax.xaxis.set_minor_formatter(plain)
+            else:
+                ax.text(
+                    0.5,
+                    0.5,
+                    "no run left its bands and came back",
+                    transform=ax.transAxes,
+                    ha="center",
+                    va="center",
+                )
+            ax.set_xlabel("fault-tolerance time of runs that left the bands and came back [s]")
+            fig.suptitle(f"{robot}: fault-tolerance time (dots: runs, bar: median)")
             p = out / f"fault_tolerance_time_{Path(str(robot)).stem}.png"
             fig.savefig(p)
             plt.close(fig)
