@@ -56,6 +56,8 @@ from ...control.registry import CONTROLLER_KINDS, build_controller, build_gains,
 from ...disturbances import SinusoidalVelocityDisturbance
 from ...exceptions import CampaignError, FtcPinError
 from ...faults.spec import FAULT_KINDS, make_fault
+from ...plant.model import payload_at
+from ...plant.presets import PlantPreset, franka_like, from_urdf
 from ...references import MinimumJerkPath, Reference, Sinusoid
 from ...robot.loading import load_robot
 from ...robot.model import Robot
@@ -86,6 +88,10 @@ class RobotSpec:
         reference: ``{"kind": "paper"}``, ``{"kind": "sinusoid", "amplitude": ..,
             "frequency": .., "offset": ..}`` or ``{"kind": "panda_path", "segment": 2.5}``.
         start_on_reference: start at the reference's initial state (else at rest at 0).
+        plant: the true plant, ``{}`` for the ideal loop, else a table with
+            ``preset`` (``"ideal"``, ``"franka_like"`` or ``"from_urdf"``),
+            ``payload`` (``{link, mass, com}``, unmodelled by the controller)
+            and ``seed`` (of the sensor noise).
     """
 
     source: str
@@ -93,6 +99,7 @@ class RobotSpec:
     locked_joints: tuple[str, ...] = ()
     reference: Mapping[str, Any] = field(default_factory=lambda: {"kind": "paper"})
     start_on_reference: bool = False
+    plant: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -173,6 +180,7 @@ class ScenarioSpec:
         q0 = v0 = None
         if r.start_on_reference:
             q0, v0, _ = ref.evaluate(0.0)
+        true_arm, preset = _plant(r, robot, self.dt)
         return Scenario(
             robot=robot,
             controller=ctrl,
@@ -183,6 +191,9 @@ class ScenarioSpec:
             disturbance=dist,
             q0=q0,
             v0=v0,
+            plant=true_arm,
+            actuators=None if preset is None else preset.actuators,
+            sensors=None if preset is None else preset.sensors,
             name=f"{c.name} on {r.source}, {self.fault_kind or 'healthy'}",
         )
 
@@ -199,6 +210,7 @@ class ScenarioSpec:
         return {
             "scenario": self.id,
             "robot": self.robot.source,
+            "plant": _plant_label(self.robot),
             "reference": self.robot.reference.get("kind", ""),
             "controller": self.controller.name,
             "fault_kind": self.fault_kind or "none",
@@ -289,6 +301,10 @@ class Campaign:
                 ref = _reference(r, robot)
             except FtcPinError as exc:
                 raise CampaignError(f"{where}: robot {r.source!r} reference: {exc}") from None
+            try:
+                _plant(r, robot, self.dt)
+            except (FtcPinError, KeyError, TypeError, ValueError) as exc:
+                raise CampaignError(f"{where}: robot {r.source!r} plant: {exc}") from None
             if ref.n != robot.nv:
                 raise CampaignError(
                     f"{where}: robot {r.source!r} has {robot.nv} joints; its reference has {ref.n}"
@@ -365,6 +381,50 @@ class Campaign:
 @lru_cache(maxsize=8)
 def _robot(source: str, gravity: float | None, locked: tuple[str, ...]) -> Robot:
     return load_robot(source, locked_joints=locked, gravity=gravity)
+
+
+PLANT_PRESETS = ("ideal", "franka_like", "from_urdf")
+
+
+def _plant_label(spec: RobotSpec) -> str:
+    p = dict(spec.plant)
+    label = str(p.get("preset", "ideal"))
+    if "payload" in p:
+        pl = dict(p["payload"])
+        label += f" + {pl.get('mass')} kg payload"
+    return label
+
+
+def _plant(spec: RobotSpec, robot: Robot, dt: float) -> tuple[Robot | None, PlantPreset | None]:
+    """The true arm (None: the model) and the actuator/sensor preset (None: ideal)."""
+    p = dict(spec.plant)
+    if not p:
+        return None, None
+    unknown = sorted(set(p) - {"preset", "payload", "seed"})
+    if unknown:
+        raise CampaignError(f"robot {spec.source!r}: unknown plant key {unknown[0]!r}")
+    name = p.get("preset", "ideal")
+    seed = int(p.get("seed", 0))
+    if name == "ideal":
+        preset = None
+    elif name == "franka_like":
+        preset = franka_like(seed)
+    elif name == "from_urdf":
+        preset = from_urdf(robot, dt, seed=seed)
+    else:
+        raise CampaignError(
+            f"robot {spec.source!r}: plant.preset = {name!r}; expected one of "
+            f"{', '.join(PLANT_PRESETS)}"
+        )
+    if preset is not None and abs(preset.dt - dt) > 1e-12 * dt:
+        raise CampaignError(f"robot {spec.source!r}: preset {name} runs at {preset.dt} s, not {dt}")
+    true_arm = None
+    if "payload" in p:
+        pl = dict(p["payload"])
+        true_arm = payload_at(
+            robot, str(pl["link"]), float(pl["mass"]), com=tuple(pl.get("com", (0.0, 0.0, 0.0)))
+        )
+    return true_arm, preset
 
 
 def _reference(spec: RobotSpec, robot: Robot) -> Reference:

@@ -33,6 +33,7 @@ __all__ = [
 ROW_COLUMNS = (
     "scenario",
     "robot",
+    "plant",
     "reference",
     "controller",
     "fault_kind",
@@ -151,7 +152,7 @@ def write_table(out: str | Path, rows: list[dict[str, Any]] | None = None):
     df = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     if len(df):
         df = df.sort_values(
-            ["robot", "controller", "fault_joint", "factor", "onset", "scenario"]
+            ["robot", "plant", "controller", "fault_joint", "factor", "onset", "scenario"]
         ).reset_index(drop=True)
     tmp = out / "results.csv.tmp"
     df.to_csv(tmp, index=False)

@@ -84,7 +84,11 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
     robots = []
     for i, r in enumerate(need(data, "robots", "")):
         where = f"robots[{i}]"
-        check(r, ("source", "gravity", "locked_joints", "reference", "start_on_reference"), where)
+        check(
+            r,
+            ("source", "gravity", "locked_joints", "reference", "start_on_reference", "plant"),
+            where,
+        )
         ref = dict(r.get("reference", {"kind": "paper"}))
         robots.append(
             RobotSpec(
@@ -95,6 +99,7 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
                 locked_joints=tuple(r.get("locked_joints", ())),
                 reference=ref,
                 start_on_reference=bool(r.get("start_on_reference", False)),
+                plant=dict(r.get("plant", {})),
             )
         )
     controllers = []
