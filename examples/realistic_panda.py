@@ -61,7 +61,7 @@ def main() -> None:
             f"{100 * res.rate_limited.mean():.1f} % of samples; engine {res.backend['engine']}"
         )
     if args.plot:
-        from ftc_pin.analysis.plots import pyplot, plot_errors
+        from ftc_pin.analysis.plots import plot_errors, pyplot
 
         fig = plot_errors([res], labels=["PD + observer"], title="Panda, realistic plant")
         fig.savefig(args.plot)
