@@ -379,6 +379,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--keep-failed", action="store_true", help="do not retry rows that failed in a former run"
     )
     p.set_defaults(func=_campaign)
+
+    from .studies.benchmark.command import add_parsers
+
+    add_parsers(sub)  # tune, benchmark
     return parser
 
 
