@@ -272,3 +272,12 @@ def test_plant_with_other_joints_is_refused(two_link, panda):
     ctrl = AdaptiveDSMC(two_link, DSMCGains.two_link_tuned(), DT)
     with pytest.raises(Exception, match=r"same joints in the same order: only in the model"):
         simulate(two_link, ctrl, Sinusoid.paper(), duration=0.01, dt=DT, plant=panda)
+
+
+def test_a_start_outside_the_limits_warns_and_the_excursion_is_reported(panda):
+    ctrl = AdaptiveDSMC(panda, DSMCGains.panda_1khz(), DT, law="per_joint")
+    ref = Sinusoid(amplitude=0.0, frequency=1.0, n=7)
+    with pytest.warns(UserWarning, match=r"panda_joint4.*does not enforce joint position limits"):
+        res = simulate(panda, ctrl, ref, duration=0.005, dt=DT)
+    viol = res.limit_violation()
+    assert viol[3] >= 0.0698 - 1e-12 and np.all(np.delete(viol, 3) == 0.0)

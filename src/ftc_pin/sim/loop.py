@@ -22,6 +22,7 @@ returns NaN arrays.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -214,6 +215,14 @@ def simulate(
 
     q = _check_state(robot, "q0", q0)
     v = _check_state(robot, "v0", v0)
+    outside = plant.check_within_limits("q0", q)
+    if outside:
+        warnings.warn(
+            "; ".join(outside) + ". The plant does not enforce joint position limits: "
+            "SimulationResult.limit_violation() reports how far a run goes past them",
+            UserWarning,
+            stacklevel=2,
+        )
 
     chain = None
     if actuators is not None and (not actuators.ideal or holders):

@@ -109,6 +109,11 @@ class SimulationResult:
         vm = self.v if self.v_meas is None else self.v_meas
         return qm - self.q, vm - self.v
 
+    def limit_violation(self) -> np.ndarray:
+        """Per joint, the largest excursion of the true q beyond the position limits [rad]."""
+        arm = self.robot if self.plant is None else self.plant
+        return arm.limit_violation(self.q)
+
     def saturation_time(self) -> np.ndarray:
         """Time spent saturated, per joint [s]."""
         if self.saturated is None:
