@@ -587,15 +587,10 @@ def test_result_rms_max_chattering_energy_over_windows(robot):
     np.testing.assert_allclose(res.chattering_index(0.0, 2.0), [4.0 * 8 / 2.0, 0.0])
     np.testing.assert_allclose(res.chattering_index(), [4.0 * 24 / 6.0, 0.0])
     assert res.window(1.0, 2.0) == slice(1000, 2001)
-    # energy: samples in [t0, t1], each held dt
-    np.testing.assert_allclose(res.control_energy(1.0, 2.0), [1001 * 4.0 * DT, 1001 * 9.0 * DT])
+    # energy: the samples held over [t0, t1), each for dt
+    np.testing.assert_allclose(res.control_energy(1.0, 2.0), [1000 * 4.0 * DT, 1000 * 9.0 * DT])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="SimulationResult.control_energy sums the sample at t1 too, i.e. integrates "
-    "tau^2 over [t0, t1 + dt] (sim/result.py control_energy); reported, not fixed here",
-)
 def test_result_energy_of_a_constant_is_c2_times_the_duration(robot):
     """Under the zero-order hold a constant c over [t0, t1] has energy c^2 (t1 - t0)."""
     t = grid(2.0, 0.125)

@@ -219,5 +219,14 @@ class SimulationResult:
         return metrics.chattering(self.t[w], self.tau_cmd[w])
 
     def control_energy(self, t0: float = 0.0, t1: float = math.inf) -> np.ndarray:
-        """Integral of tau_cmd^2 dt per joint over [t0, t1] [N^2 m^2 s]."""
-        return metrics.energy(self.tau_cmd[self.window(t0, t1)], self.dt)
+        """Integral of tau_cmd^2 dt per joint over [t0, t1] [N^2 m^2 s].
+
+        Under the zero-order hold the torque of sample k acts over [t_k, t_k + dt):
+        the samples with t0 <= t_k < t1 count, and the last sample of the run,
+        computed but never applied, does not.
+        """
+        w = self.window(t0, t1)
+        end = min(w.stop, len(self.t) - 1)
+        if math.isfinite(t1):
+            end = min(end, int(np.searchsorted(self.t, t1 - 1e-12, side="left")))
+        return metrics.energy(self.tau_cmd[w.start : max(end, w.start)], self.dt)
