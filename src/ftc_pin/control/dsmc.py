@@ -58,6 +58,12 @@ class DSMCOptions:
         dead_zone: how the paper's law reads "|J_i| >= lambda" in (39)-(40):
             ``"inf"`` max_i |J_i|, ``"1"`` sum_i |J_i|, ``"all"`` min_i |J_i|.
         adapt: ``False`` holds K_hat and xi_hat at K0 and xi0 (:class:`FixedDSMC`).
+        leakage: sigma-modification rate sigma [1/s] (0: none, the paper): the
+            estimates leak back towards K0 and xi0, which bounds them when noise
+            keeps |J| above the dead zone (:mod:`ftc_pin.control.law`).
+        K_max: projection bound of K_hat [N m] (inf: none).
+        xi_max: projection bound of xi_hat, e.g. 1 / e_min for the smallest
+            effectiveness the arm must survive (inf: none).
     """
 
     law: Law = "paper"
@@ -66,6 +72,9 @@ class DSMCOptions:
     clip_to_effort: bool = False
     dead_zone: DeadZoneNorm = "inf"
     adapt: bool = True
+    leakage: float = 0.0
+    K_max: float = math.inf
+    xi_max: float = math.inf
 
     def __post_init__(self) -> None:
         if self.law not in _LAWS:
@@ -92,6 +101,14 @@ class DSMCOptions:
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise GainError(name, getattr(self, name), "True or False")
             object.__setattr__(self, name, bool(getattr(self, name)))
+        for name, low in (("leakage", 0.0), ("K_max", 0.0), ("xi_max", 1.0)):
+            try:
+                x = float(getattr(self, name))
+            except (TypeError, ValueError):
+                x = math.nan
+            if math.isnan(x) or x < low or (name == "leakage" and not math.isfinite(x)):
+                raise GainError(name, getattr(self, name), f"a number >= {low:g}")
+            object.__setattr__(self, name, x)
 
     @property
     def switch(self) -> str:
@@ -108,8 +125,9 @@ class AdaptiveDSMC(Controller):
         robot: the controller's model of the arm, from :func:`ftc_pin.load_robot`.
         gains: a :class:`~ftc_pin.DSMCGains`; e.g. ``DSMCGains.paper()``.
         dt: control period [s]; the states advance by explicit Euler over it.
-        law, boundary_layer, layer_scale, clip_to_effort, dead_zone, adapt:
-            the options of :class:`DSMCOptions` (or pass ``options=``).
+        law, boundary_layer, layer_scale, clip_to_effort, dead_zone, adapt,
+        leakage, K_max, xi_max: the options of :class:`DSMCOptions` (or pass
+            ``options=``).
         options: a ready :class:`DSMCOptions` (then give none of the above).
         backend: ``"auto"`` (default) runs the law compiled where numba is
             installed, ``"python"`` runs the same source as plain Python,
@@ -137,6 +155,9 @@ class AdaptiveDSMC(Controller):
         clip_to_effort: bool = False,
         dead_zone: DeadZoneNorm = "inf",
         adapt: bool = True,
+        leakage: float = 0.0,
+        K_max: float = math.inf,
+        xi_max: float = math.inf,
         options: DSMCOptions | None = None,
         backend: Literal["auto", "numba", "python"] = "auto",
     ) -> None:
@@ -145,7 +166,15 @@ class AdaptiveDSMC(Controller):
             raise GainError("gains", gains, "a DSMCGains instance")
         if options is None:
             options = DSMCOptions(
-                law, boundary_layer, layer_scale, clip_to_effort, dead_zone, adapt
+                law,
+                boundary_layer,
+                layer_scale,
+                clip_to_effort,
+                dead_zone,
+                adapt,
+                leakage,
+                K_max,
+                xi_max,
             )
         elif not isinstance(options, DSMCOptions):
             raise GainError("options", options, "a DSMCOptions instance")
@@ -182,6 +211,11 @@ class AdaptiveDSMC(Controller):
             clip=options.clip_to_effort,
             adapt=options.adapt,
             effort_limit=robot.effort_limit,
+            leakage=options.leakage,
+            K_rest=gains.K0,
+            xi_rest=gains.xi0,
+            K_max=options.K_max,
+            xi_max=options.xi_max,
         )
         self._p.setflags(write=False)
         self._zeros = np.zeros(n)

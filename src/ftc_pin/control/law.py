@@ -22,10 +22,20 @@ With z = q - q_d (equation numbers of the paper, typos fixed as in docs/paper_no
     K_hat' = mu sum|J_i|            while ||J|| >= lambda1, else 0     (39)
     xi_hat'= beta delta sum|J_i|    while ||J|| >= lambda2, else 0     (40)
 
+Optional robustness of the adaptation (off by default, which is the paper):
+sigma-modification, K_hat' -= sigma (K_hat - K0) and xi_hat' -= sigma (xi_hat -
+xi0) (Ioannou and Kokotovic 1983; Ioannou and Sun, Robust Adaptive Control,
+1996, sec. 8.4), which keeps the estimates bounded when noise or an
+unmodelled term keeps |J| above the dead zone; and projection onto
+K_hat <= K_max, xi_hat <= xi_max (Pomet and Praly 1992), a known bound on
+the fault (xi = 1 / e <= 1 / e_min).
+
 Layout of ``p`` (float64), built by :func:`pack_parameters`: l[0:n], rho1,
 rho2, eps, mu, beta, lambda1, lambda2, dt, phi, layer_scale, then the flags
 per_joint, switch (0 sgn, 1 fixed layer, 2 auto layer), dead_zone (0 inf,
-1 one-norm, 2 all), clip, adapt, then the effort limits lim[0:n]. ``st``:
+1 one-norm, 2 all), clip, adapt, then the leakage sigma [1/s], the rest
+values K0 and xi0 it leaks towards, the projection bounds K_max and xi_max,
+then the effort limits lim[0:n]. ``st``:
 chi[0:n], then K_hat, xi_hat (1 value each, or n values per joint).
 """
 
@@ -64,6 +74,11 @@ def pack_parameters(
     clip: bool,
     adapt: bool,
     effort_limit: np.ndarray,
+    leakage: float = 0.0,
+    K_rest: float = 0.0,
+    xi_rest: float = 1.0,
+    K_max: float = math.inf,
+    xi_max: float = math.inf,
 ) -> np.ndarray:
     """The parameter vector ``p`` of :func:`dsmc_step` (few arguments: cheap numba dispatch)."""
     return np.concatenate(
@@ -77,6 +92,7 @@ def pack_parameters(
                 float(clip),
                 float(adapt),
             ],
+            [leakage, K_rest, xi_rest, K_max, xi_max],
             np.asarray(effort_limit, dtype=float),
         )
     ).astype(float)
@@ -97,7 +113,12 @@ def dsmc_step(q, v, qr, vr, ar, H, C, G, F, minv, st, p, tau):
     dz = int(p[n + 12])
     clip = p[n + 13] == 1.0
     adapt = p[n + 14] == 1.0
-    lim = p[n + 15 :]
+    sigma = p[n + 15]
+    K_rest = p[n + 16]
+    xi_rest = p[n + 17]
+    K_max = p[n + 18]
+    xi_max = p[n + 19]
+    lim = p[n + 20 :]
     rho1 = p[n]
     rho2 = p[n + 1]
     eps = p[n + 2]
@@ -182,6 +203,15 @@ def dsmc_step(q, v, qr, vr, ar, H, C, G, F, minv, st, p, tau):
                 st[n] = K0 + dt * mu * sumJ
             if size >= lam2:
                 st[n + 1] += dt * beta * delta[0] * sumJ
+        m = n if per_joint else 1
+        for e in range(m):
+            if sigma > 0.0:  # sigma-modification: leak towards the rest values
+                st[n + e] -= dt * sigma * (st[n + e] - K_rest)
+                st[n + m + e] -= dt * sigma * (st[n + m + e] - xi_rest)
+            if st[n + e] > K_max:  # projection onto the stated bounds
+                st[n + e] = K_max
+            if st[n + m + e] > xi_max:
+                st[n + m + e] = xi_max
     for i in range(n):
         st[i] += dt * cd[i]
     return 0
