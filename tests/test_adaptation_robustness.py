@@ -60,3 +60,41 @@ def test_projection_bounds_the_estimates(two_link, law):
 def test_bad_robustness_options_are_refused_by_name(two_link, kw):
     with pytest.raises(GainError, match=next(iter(kw))):
         AdaptiveDSMC(two_link, DSMCGains.two_link_tuned(), DT, **kw)
+
+
+def test_the_auto_layer_refuses_a_scale_below_its_contraction_bound(panda):
+    from ftc_pin.control.workspace import layer_scale_bound
+
+    bound = layer_scale_bound(panda)
+    assert 1.0 < bound < 2.0  # a coupled H: above the diagonal case's 0.5 x 2 = 1
+    with pytest.raises(GainError, match=r"layer_scale.*c > 1\.\d+"):
+        AdaptiveDSMC(
+            panda,
+            DSMCGains.panda_1khz(),
+            DT,
+            law="per_joint",
+            boundary_layer="auto",
+            layer_scale=0.99 * bound,
+        )
+    AdaptiveDSMC(
+        panda,
+        DSMCGains.panda_1khz(),
+        DT,
+        law="per_joint",
+        boundary_layer="auto",
+        layer_scale=1.01 * bound,
+    )
+
+
+def test_the_contraction_bound_is_exact_for_the_inner_map(two_link):
+    """At c just above mu_max / 2 the map I - M D^-1 / c has spectral radius < 1; below, > 1."""
+    from ftc_pin.control.workspace import layer_scale_bound
+
+    q = np.array([0.3, 0.2])
+    M = np.linalg.inv(two_link.mass_matrix(q))
+    D = np.diag(np.diag(M))
+    mu = np.linalg.eigvals(np.linalg.inv(np.sqrt(D)) @ M @ np.linalg.inv(np.sqrt(D))).real.max()
+    for c, inside in ((0.51 * mu, True), (0.49 * mu, False)):
+        rho = np.abs(np.linalg.eigvals(np.eye(2) - M @ np.linalg.inv(D) / c)).max()
+        assert (rho < 1.0) == inside
+    assert layer_scale_bound(two_link) >= mu / 2 - 1e-12

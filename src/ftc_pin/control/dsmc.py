@@ -26,7 +26,7 @@ from ..robot.model import Robot
 from .base import Controller
 from .gains import DSMCGains
 from .law import DEAD_ZONES, dsmc_step, pack_parameters
-from .workspace import design
+from .workspace import design, layer_scale_bound
 
 __all__ = ["AdaptiveDSMC", "DSMCOptions", "DeadZoneNorm", "FixedDSMC", "Law"]
 
@@ -51,7 +51,9 @@ class DSMCOptions:
             width sized to the control period, phi_i = layer_scale dt
             (H^-1)_ii (gamma_i + K_hat_i), so that one period of switching
             cannot carry J_i across the layer.
-        layer_scale: the factor c of the ``"auto"`` layer (> 0.5).
+        layer_scale: the factor c of the ``"auto"`` layer; it must exceed
+            :func:`~ftc_pin.control.workspace.layer_scale_bound` (checked when the
+            controller is built), and more than 0.5 always.
         clip_to_effort: clip the torque to the URDF effort limits. With
             ``law="per_joint"`` a joint's estimates also stop adapting while its
             torque is clipped (anti-windup).
@@ -183,6 +185,15 @@ class AdaptiveDSMC(Controller):
             raise GainError(
                 "clip_to_effort", True, f"a robot with effort limits; joints {bad} have none"
             )
+        if options.switch == "auto":
+            bound = layer_scale_bound(robot)
+            if options.layer_scale <= bound:
+                raise GainError(
+                    "layer_scale",
+                    options.layer_scale,
+                    f"c > {bound:.3g} on {robot.name!r}: the 'auto' layer is contractive only "
+                    "for c > lambda_max(D^-1/2 H^-1 D^-1/2) / 2 (docs/per_joint_law.md)",
+                )
         if backend not in ("auto", "numba", "python"):
             raise GainError("backend", backend, "'auto', 'numba' or 'python'")
         if backend == "numba" and not _jit.HAVE_NUMBA:

@@ -41,7 +41,7 @@ import numpy as np
 from ..exceptions import GainError
 from ..robot.model import Robot
 
-__all__ = ["Design", "WorkspaceStats", "design", "workspace_stats"]
+__all__ = ["Design", "WorkspaceStats", "design", "layer_scale_bound", "workspace_stats"]
 
 
 @dataclass(frozen=True)
@@ -144,3 +144,28 @@ def design(
     robust = robust_fraction * effort
     layer = 2.0 * dt * np.asarray(st.minv_max) * robust
     return Design(omega, effort, robust, layer, st)
+
+
+@lru_cache(maxsize=32)
+def _layer_bound(robot: Robot, samples: int, seed: int) -> float:
+    worst = 0.0
+    for q in _sample(robot, samples, seed):
+        M = np.linalg.inv(robot.mass_matrix(q))
+        d = 1.0 / np.sqrt(np.diag(M))
+        worst = max(worst, float(np.linalg.eigvalsh(d[:, None] * M * d[None, :]).max()))
+    return 0.5 * worst
+
+
+def layer_scale_bound(robot: Robot, *, samples: int = 64, seed: int = 0) -> float:
+    """The smallest ``"auto"`` layer scale c for which the layer is contractive.
+
+    Inside the layer phi_i = c dt (H^-1)_ii Gamma_i the switching acts on J as
+    J(k+1) = (I - (1/c) M D^-1) J(k), with M = H^-1 and D = diag(M). That map is
+    similar to I - (1/c) D^-1/2 M D^-1/2, whose eigenvalues 1 - mu_j / c lie in
+    (-1, 1) if and only if c > mu_max / 2, with mu_max the largest eigenvalue of
+    D^-1/2 M D^-1/2 (>= 1; 1 for a diagonal H). Returns max over the workspace
+    samples of mu_max / 2 (about 0.9 on the two-link arm, 1.47 on the Panda).
+    """
+    if not isinstance(robot, Robot):
+        raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
+    return _layer_bound(robot, int(samples), int(seed))
