@@ -31,7 +31,7 @@ from ftc_pin import (
     simulate,
 )
 from ftc_pin._jit import python_function
-from ftc_pin.control.law import dsmc_step
+from ftc_pin.control.law import dsmc_step, pack_parameters
 
 GAINS = DSMCGains(
     l=2.0, rho1=2.0, rho2=5.0, mu=0.5, beta=0.1, eps=1.0, lambda1=0.05, lambda2=0.08, K0=0.3
@@ -238,3 +238,118 @@ def test_fixed_dsmc_reset_and_pickle(two_link, rng):
     x = random_inputs(two_link, seed=12)[0]
     assert np.array_equal(ctrl.update(*x), back.update(*x))
     assert math.isfinite(ctrl.time)
+
+
+# --------------------------------------------------------------------------- law details
+# Cases on the edges of the law that random inputs never hit, on both paths.
+
+BACKENDS = ["python", "numba"]
+
+
+def _backend(request, backend):
+    if backend == "numba":
+        request.getfixturevalue("compiled")
+    return backend
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("law", ["paper", "per_joint"])
+@pytest.mark.parametrize("layer", [None, 0.05, "auto"])
+def test_on_the_surface_the_switching_term_vanishes(request, two_link, backend, law, layer):
+    """On the reference with chi = 0, J = 0 exactly: sgn(0) = sat(0) = 0, so the torque is the
+    model torque H q_d'' + C q' + G even with a switching gain K0 + (xi0 - 1) delta > 0, and
+    nothing adapts (|J| = 0 is inside the dead zones)."""
+    gains = GAINS.replace(K0=0.7, xi0=1.5)
+    ctrl = AdaptiveDSMC(
+        two_link, gains, 1e-3, law=law, boundary_layer=layer, backend=_backend(request, backend)
+    )
+    q, v, a = np.array([0.3, -0.4]), np.array([0.5, 1.0]), np.array([-1.0, 2.0])
+    np.testing.assert_allclose(ctrl.update(q, v, q, v, a), two_link.rnea(q, v, a), atol=1e-12)
+    assert np.all(ctrl.K_hat == gains.K0) and np.all(ctrl.xi_hat == gains.xi0)
+    np.testing.assert_array_equal(ctrl.chi, 0.0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize(
+    "law, dead_zone, adapts",
+    [
+        ("paper", "inf", (True,)),  # max |J_i| = lambda
+        ("paper", "1", (True,)),  # sum |J_i| = lambda
+        ("paper", "all", (False,)),  # min |J_i| = 0
+        ("per_joint", "inf", (True, False)),  # joint 1 on the edge, joint 2 at 0
+    ],
+)
+def test_dead_zone_edge_belongs_to_the_adaptation(
+    request, two_link, backend, law, dead_zone, adapts
+):
+    """(39)-(40) adapt while ||J|| >= lambda: J = (lambda, 0) exactly (z = 0, z' = lambda,
+    chi = 0) adapts; the next float below lambda does not."""
+    lam, dt = 0.05, 1e-3
+    gains = GAINS.replace(lambda1=lam, lambda2=lam)
+    z = np.zeros(2)
+    for edge, expect in ((lam, adapts), (np.nextafter(lam, 0.0), (False,) * len(adapts))):
+        ctrl = AdaptiveDSMC(
+            two_link, gains, dt, law=law, dead_zone=dead_zone, backend=_backend(request, backend)
+        )
+        ctrl.update(z, np.array([edge, 0.0]), z, z, z)
+        K = np.atleast_1d(ctrl.K_hat)
+        xi = np.atleast_1d(ctrl.xi_hat)
+        for i, on in enumerate(expect):
+            if on:
+                assert K[i] == pytest.approx(gains.K0 + dt * gains.mu * edge, rel=1e-12)
+                assert xi[i] > gains.xi0
+            else:
+                assert K[i] == gains.K0 and xi[i] == gains.xi0
+
+
+def _kernel_inputs(law="paper", K0=0.0):
+    """dsmc_step's arguments for a 2-joint model H = diag(10, 1), C = G = F = 0."""
+    n = 2
+    p = pack_parameters(
+        np.full(n, 2.0),
+        rho1=2.0,
+        rho2=5.0,
+        eps=1.0,
+        mu=0.5,
+        beta=0.1,
+        lambda1=0.05,
+        lambda2=0.05,
+        dt=1e-3,
+        phi=0.0,
+        layer_scale=2.0,
+        per_joint=law == "per_joint",
+        switch="sgn",
+        dead_zone="inf",
+        clip=False,
+        adapt=True,
+        effort_limit=np.full(n, np.inf),
+    )
+    est = n if law == "per_joint" else 1
+    st = np.concatenate((np.zeros(n), np.full(est, K0), np.ones(est)))
+    H = np.diag([10.0, 1.0])
+    zero = np.zeros((n, n))
+    return H, zero, np.zeros(n), np.zeros(n), np.linalg.inv(H), st, p
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("law", ["paper", "per_joint"])
+def test_kernel_reports_a_non_finite_torque_on_any_joint(request, backend, law):
+    """Returns 1 and leaves the states alone when a torque overflows (w_1 = 10 x 1e308; with
+    the per-joint law only joint 1's torque), 0 otherwise; a zero torque is a valid torque."""
+    kernel = dsmc_step if _backend(request, backend) == "numba" else python_function(dsmc_step)
+    H, C, G, F, minv, st, p = _kernel_inputs(law)
+    z = np.zeros(2)
+    tau = np.empty(2)
+    before = st.copy()
+    with np.errstate(over="ignore", invalid="ignore"):
+        code = kernel(z, z, z, z, np.array([-1e308, 0.0]), H, C, G, F, minv, st, p, tau)
+    assert code == 1
+    assert not np.isfinite(tau[0])
+    # per joint, joint 2's torque stays finite; the paper's shared delta = ||w||_inf spreads it
+    assert np.isfinite(tau[1]) == (law == "per_joint")
+    np.testing.assert_array_equal(st, before)
+    # at rest on a still reference with no gravity: tau = 0, accepted, nothing moves
+    code = kernel(z, z, z, z, z, H, C, G, F, minv, st, p, tau)
+    assert code == 0
+    np.testing.assert_array_equal(tau, 0.0)
+    np.testing.assert_array_equal(st, before)
