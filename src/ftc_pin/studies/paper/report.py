@@ -115,7 +115,7 @@ def write_reproduction_doc(rep: Reproduction, path: Path, fig_dir: Path) -> Path
         "chattering torque (1.75 N m on link 2, against a 1.7 N m band) flagged an "
         "already settled link. The window became 100 ms and the truncated samples are "
         "left out. Every definition is applied unchanged to both gain sets "
-        "(`ftc_pin.metrics`).",
+        "(`ftc_pin.analysis.metrics`).",
         "",
         "## Table 1: paper claim, printed gains, documented gains",
         "",
