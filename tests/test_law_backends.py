@@ -271,29 +271,33 @@ def test_on_the_surface_the_switching_term_vanishes(request, two_link, backend, 
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize(
-    "law, dead_zone, adapts",
+    "law, dead_zone, first_adapts",
     [
-        ("paper", "inf", (True,)),  # max |J_i| = lambda
-        ("paper", "1", (True,)),  # sum |J_i| = lambda
-        ("paper", "all", (False,)),  # min |J_i| = 0
-        ("per_joint", "inf", (True, False)),  # joint 1 on the edge, joint 2 at 0
+        ("paper", "inf", True),  # max |J_i| = lambda
+        ("paper", "1", True),  # sum |J_i| = lambda
+        ("paper", "all", False),  # min |J_i| = 0
+        ("per_joint", "inf", True),  # joint 1 on the edge, the others at 0
     ],
 )
 def test_dead_zone_edge_belongs_to_the_adaptation(
-    request, two_link, backend, law, dead_zone, adapts
+    request, robot, backend, law, dead_zone, first_adapts
 ):
-    """(39)-(40) adapt while ||J|| >= lambda: J = (lambda, 0) exactly (z = 0, z' = lambda,
-    chi = 0) adapts; the next float below lambda does not."""
-    lam, dt = 0.05, 1e-3
+    """(39)-(40) adapt while ||J|| >= lambda: J = (lambda, 0, ...) exactly (z = 0, z' on
+    joint 1 only, chi = 0) adapts; the next float below lambda does not."""
+    lam, dt, n = 0.05, 1e-3, robot.nv
     gains = GAINS.replace(lambda1=lam, lambda2=lam)
-    z = np.zeros(2)
-    for edge, expect in ((lam, adapts), (np.nextafter(lam, 0.0), (False,) * len(adapts))):
+    z = np.zeros(n)
+    est = n if law == "per_joint" else 1
+    for edge, first in ((lam, first_adapts), (np.nextafter(lam, 0.0), False)):
         ctrl = AdaptiveDSMC(
-            two_link, gains, dt, law=law, dead_zone=dead_zone, backend=_backend(request, backend)
+            robot, gains, dt, law=law, dead_zone=dead_zone, backend=_backend(request, backend)
         )
-        ctrl.update(z, np.array([edge, 0.0]), z, z, z)
+        v = np.zeros(n)
+        v[0] = edge
+        ctrl.update(z, v, z, z, z)
         K = np.atleast_1d(ctrl.K_hat)
         xi = np.atleast_1d(ctrl.xi_hat)
+        expect = [first] + [False] * (est - 1)
         for i, on in enumerate(expect):
             if on:
                 assert K[i] == pytest.approx(gains.K0 + dt * gains.mu * edge, rel=1e-12)
@@ -302,10 +306,9 @@ def test_dead_zone_edge_belongs_to_the_adaptation(
                 assert K[i] == gains.K0 and xi[i] == gains.xi0
 
 
-def _kernel_inputs(law="paper", K0=0.0):
-    """dsmc_step's arguments for a 2-joint model H = diag(10, 1), C = G = F = 0."""
+def _pack(law="paper", **robustness):
     n = 2
-    p = pack_parameters(
+    return pack_parameters(
         np.full(n, 2.0),
         rho1=2.0,
         rho2=5.0,
@@ -323,7 +326,14 @@ def _kernel_inputs(law="paper", K0=0.0):
         clip=False,
         adapt=True,
         effort_limit=np.full(n, np.inf),
+        **robustness,
     )
+
+
+def _kernel_inputs(law="paper", K0=0.0, **robustness):
+    """dsmc_step's arguments for a 2-joint model H = diag(10, 1), C = G = F = 0."""
+    n = 2
+    p = _pack(law, **robustness)
     est = n if law == "per_joint" else 1
     st = np.concatenate((np.zeros(n), np.full(est, K0), np.ones(est)))
     H = np.diag([10.0, 1.0])
@@ -353,3 +363,54 @@ def test_kernel_reports_a_non_finite_torque_on_any_joint(request, backend, law):
     assert code == 0
     np.testing.assert_array_equal(tau, 0.0)
     np.testing.assert_array_equal(st, before)
+
+
+def _kernel(request, backend):
+    return dsmc_step if _backend(request, backend) == "numba" else python_function(dsmc_step)
+
+
+def test_pack_parameters_robustness_is_off_by_default():
+    """Without the robustness arguments the law is the paper's: no leakage, no bounds."""
+    for law in ("paper", "per_joint"):
+        explicit = _pack(law, leakage=0.0, K_rest=0.0, xi_rest=1.0, K_max=np.inf, xi_max=np.inf)
+        assert np.array_equal(_pack(law), explicit)
+        assert _pack(law).dtype == np.float64
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("law", ["paper", "per_joint"])
+def test_leakage_pulls_the_estimates_towards_their_rest_values(request, backend, law):
+    """Inside the dead zone (J = 0) only the leakage acts, one explicit Euler step:
+    K <- K - dt sigma (K - K_rest), xi <- xi - dt sigma (xi - xi_rest); sigma < 1 1/s too."""
+    kernel = _kernel(request, backend)
+    dt, sigma, K_rest, xi_rest = 1e-3, 0.5, 0.4, 1.2
+    H, C, G, F, minv, st, p = _kernel_inputs(law, leakage=sigma, K_rest=K_rest, xi_rest=xi_rest)
+    est = (st.size - 2) // 2
+    K = np.array([1.0, 2.0])[:est]
+    xi = np.array([2.0, 3.0])[:est]
+    st[2 : 2 + est] = K
+    st[2 + est :] = xi
+    z, tau = np.zeros(2), np.empty(2)
+    assert kernel(z, z, z, z, z, H, C, G, F, minv, st, p, tau) == 0
+    np.testing.assert_array_equal(st[2 : 2 + est], K - dt * sigma * (K - K_rest))
+    np.testing.assert_array_equal(st[2 + est :], xi - dt * sigma * (xi - xi_rest))
+    assert np.all(st[2 : 2 + est] < K) and np.all(st[2 : 2 + est] > K_rest)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("law", ["paper", "per_joint"])
+def test_projection_caps_each_estimate_at_its_bound(request, backend, law):
+    """Estimates above K_max / xi_max are set to the bound, each joint on its own (here only
+    the last joint's are above); the others are left alone."""
+    kernel = _kernel(request, backend)
+    H, C, G, F, minv, st, p = _kernel_inputs(law, K_max=1.0, xi_max=2.0)
+    est = (st.size - 2) // 2
+    K = np.array([0.1, 5.0])[-est:]
+    xi = np.array([1.0, 3.0])[-est:]
+    st[2 : 2 + est] = K
+    st[2 + est :] = xi
+    z, tau = np.zeros(2), np.empty(2)
+    assert kernel(z, z, z, z, z, H, C, G, F, minv, st, p, tau) == 0
+    np.testing.assert_array_equal(st[2 : 2 + est], np.minimum(K, 1.0))
+    np.testing.assert_array_equal(st[2 + est :], np.minimum(xi, 2.0))
+    np.testing.assert_array_equal(st[:2], 0.0)  # chi untouched (J = 0)
