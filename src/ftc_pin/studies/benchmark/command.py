@@ -87,43 +87,110 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _benchmark(args: argparse.Namespace) -> int:
-    t0 = time.perf_counter()
-    command = "ftc-pin " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    out = Path(args.out)
-    presets_path = out / "presets.json"
-    if args.retune or not presets_path.exists():
-        tune(
-            args.robots,
-            args.plants,
-            out,
-            controllers=args.controllers,
-            trials=args.trials,
-            seed=args.seed,
-            workers=args.workers,
-            command=command,
-        )
-    doc = json.loads(presets_path.read_text())
-    rows = evaluate_all(
-        load_presets(presets_path),
-        args.robots,
-        args.plants,
-        controllers=args.controllers,
-        workers=args.workers,
-    )
+_BOOLS = ("healthy", "feasible", "recovered")
+_TEXT = (
+    "robot",
+    "plant",
+    "controller",
+    "split",
+    "case",
+    "why",
+    "status",
+    "error",
+    "tuning",
+    "params",
+)
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
     import csv
 
-    with open(out / "held_out.csv", "w", newline="") as f:
+    with open(path, "w", newline="") as f:
         w = csv.DictWriter(
             f, fieldnames=[k for k in rows[0] if k != "wall_time"], extrasaction="ignore"
         )
         w.writeheader()
         w.writerows(rows)
+
+
+def _read_rows(path: Path) -> list[dict]:
+    """The rows of ``held_out.csv`` with their types back (bool, int, float, inf)."""
+    import csv
+
+    if not path.exists():
+        raise FtcPinError(
+            f"{path}: no held-out rows yet; run ftc-pin benchmark without --report-only"
+        )
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            out: dict = {}
+            for k, v in r.items():
+                if k in _BOOLS:
+                    out[k] = v == "True"
+                elif k in _TEXT:
+                    out[k] = v
+                elif k in ("joint", "seed"):
+                    out[k] = int(v)
+                else:
+                    out[k] = float(v) if v != "" else float("nan")
+            rows.append(out)
+    return rows
+
+
+def _canonical_command(argv: list[str]) -> str:
+    """The command that regenerates the page: without --log, --report-only and --doc paths' quirks."""
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a == "--log":
+            skip = True
+            continue
+        if a.startswith("--log=") or a == "--report-only":
+            continue
+        out.append(a)
+    return "ftc-pin " + " ".join(shlex.quote(a) for a in out)
+
+
+def _benchmark(args: argparse.Namespace) -> int:
+    command = _canonical_command(sys.argv[1:])
+    out = Path(args.out)
+    presets_path = out / "presets.json"
+    timing_path = out / "timing.json"
+    timing = json.loads(timing_path.read_text()) if timing_path.exists() else {}
+    if args.report_only:
+        rows = _read_rows(out / "held_out.csv")
+    else:
+        t_tune = time.perf_counter()
+        if args.retune or not presets_path.exists():
+            tune(
+                args.robots,
+                args.plants,
+                out,
+                controllers=args.controllers,
+                trials=args.trials,
+                seed=args.seed,
+                workers=args.workers,
+                command=command,
+            )
+            timing["tune_s"] = time.perf_counter() - t_tune
+        t_eval = time.perf_counter()
+        rows = evaluate_all(
+            load_presets(presets_path),
+            args.robots + list(args.untuned_robots or []),
+            args.plants,
+            controllers=args.controllers,
+            workers=args.workers,
+        )
+        _write_rows(out / "held_out.csv", rows)
+        timing["eval_s"] = time.perf_counter() - t_eval
+        timing_path.write_text(json.dumps(timing))
+    doc = json.loads(presets_path.read_text())
     summary = summarize(rows)
     if args.doc:
-        path = write_report(
-            summary, doc, args.doc, command=command, wall_time=time.perf_counter() - t0
-        )
+        path = write_report(summary, doc, args.doc, command=command, timing=timing)
         print(f"wrote {path}")
     for s in summary:
         print(
@@ -145,7 +212,19 @@ def add_parsers(sub) -> None:
     )
     _common(p)
     p.add_argument("--retune", action="store_true", help="tune again even if presets exist")
+    p.add_argument(
+        "--untuned-robots",
+        type=_list(tuple(BENCH_ROBOTS)),
+        default=None,
+        help="also evaluate these robots with every controller's for_robot design only "
+        "(labelled untuned; no tuning budget is spent on them)",
+    )
     p.add_argument("--doc", default=None, help="write the Markdown report here")
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="rewrite the report from the stored held-out rows (OUT/held_out.csv)",
+    )
     p.set_defaults(func=_benchmark)
 
 

@@ -159,46 +159,127 @@ def best_per_group(summary: Sequence[Mapping[str, Any]]) -> dict[tuple[str, str]
     return best
 
 
+def _med(s: Mapping[str, Any]) -> float:
+    m = s["median worst |z| after fault [rad]"]
+    return m.value if m is not None else math.inf
+
+
+def _compare(bf: Mapping[str, Any], bb: Mapping[str, Any]) -> str:
+    """One sentence: the best fault-tolerant controller against the best baseline."""
+    if bf["recovered"] == 0 and bb["recovered"] == 0:
+        return (
+            f"**no controller recovers any** of the {bf['recoverable runs']} recoverable faults "
+            f"(smallest median worst error: {bb['controller']} {_med(bb):.3g} rad, "
+            f"{bf['controller']} {_med(bf):.3g} rad)."
+        )
+    more = bf["recovered"] - bb["recovered"]
+    overlap = not (bf["rate"].low > bb["rate"].high or bb["rate"].low > bf["rate"].high)
+    ci = " (the intervals overlap: not a significant difference)" if overlap else ""
+    if more < 0 or (more == 0 and _med(bf) > _med(bb)):
+        return (
+            f"**the simpler controller wins: {bb['controller']}** recovers {bb['recovered']}/"
+            f"{bb['recoverable runs']} (rate {bb['rate']}, median worst error "
+            f"{_med(bb):.3g} rad) against the best fault-tolerant controller, "
+            f"{bf['controller']}, {bf['recovered']}/{bf['recoverable runs']} (rate {bf['rate']}, "
+            f"{_med(bf):.3g} rad){ci}."
+        )
+    return (
+        f"**{bf['controller']}** (fault-tolerant) recovers {bf['recovered']}/"
+        f"{bf['recoverable runs']} (rate {bf['rate']}, median worst error {_med(bf):.3g} rad) "
+        f"against the best baseline, {bb['controller']}, {bb['recovered']}/"
+        f"{bb['recoverable runs']} (rate {bb['rate']}, {_med(bb):.3g} rad){ci}."
+    )
+
+
+def _target(bf: Mapping[str, Any], bb: Mapping[str, Any]) -> str:
+    every = bf["recovered"] == bf["recoverable runs"]
+    more = bf["recovered"] > bb["recovered"]
+    lower = _med(bf) < _med(bb)
+    parts = [
+        f"recovers every recoverable fault: {'yes' if every else 'no'} "
+        f"({bf['recovered']}/{bf['recoverable runs']})",
+        f"more than the best baseline: {'yes' if more else 'no'} "
+        f"({bf['recovered']} against {bb['recovered']})",
+        f"lower median worst error: {'yes' if lower else 'no'} "
+        f"({_med(bf):.3g} against {_med(bb):.3g} rad)",
+    ]
+    met = every and more and lower
+    return f"target {'**met**' if met else '**not met**'}: " + "; ".join(parts)
+
+
+def _disturbance_note(robot: str) -> str | None:
+    """Why a robot can fail even healthy: the static error a bandwidth-limited loop leaves."""
+    from ...control.workspace import design, workspace_stats
+    from .cases import DT, model_of
+
+    m = model_of(robot)
+    h = np.asarray(workspace_stats(m).h_max)
+    err = 0.2 / (design(m, DT).omega ** 2 * h)
+    j = int(np.argmax(err))
+    if err[j] <= 0.02:
+        return None
+    return (
+        f"On the {robot}, joint {m.joint_names[j]!r} has at most {h[j]:.3g} kg m^2 of inertia "
+        f"over the workspace: a loop of bandwidth {design(m, DT).omega[j]:.0f} rad/s (the "
+        f"1 kHz limit of `for_robot`) leaves a static error of at least 0.2 / (omega^2 h) = "
+        f"{err[j]:.3g} rad under the benchmark's 0.2 N m disturbance, beyond the 0.02 rad "
+        "band: the scenario, not a fault, defeats every controller there."
+    )
+
+
 def write_report(
     summary: Sequence[Mapping[str, Any]],
     presets_doc: Mapping[str, Any],
     path: str | Path,
     *,
     command: str,
-    wall_time: float,
+    timing: Mapping[str, float],
 ) -> Path:
     """Write the benchmark page: verdict first, then one table per robot and plant."""
     path = Path(path)
-    best = best_per_group(summary)
     ftc = {n for n, f in FAMILIES.items() if f.passive_ftc or f.active}
+    tuned = [s for s in summary if s["tuning"] == "tuned"]
+    groups = sorted({(s["robot"], s["plant"]) for s in tuned})
+    wall = ", ".join(f"{k[:-2]} {v / 60:.0f} min" for k, v in timing.items()) or "not recorded"
     lines = [
         "# Fair benchmark: tuned controllers on held-out, physically recoverable faults",
         "",
         "<!-- generated: edit src/ftc_pin/studies/benchmark/report.py, not this file -->",
         "",
-        f"Regenerate with `{command}` (wall time {wall_time / 60:.0f} min on this machine).",
+        f"Regenerate with `{command}` (wall time on this 2-core machine: {wall}).",
         "",
         "## Verdict",
         "",
     ]
-    for (robot, plant), s in sorted(best.items()):
-        med = s["median worst |z| after fault [rad]"]
-        group = [x for x in summary if (x["robot"], x["plant"]) == (robot, plant)]
-        best_ftc = best_per_group([x for x in group if x["controller"] in ftc])
-        bf = best_ftc.get((robot, plant))
-        kind = "a fault-tolerant controller" if s["controller"] in ftc else "a baseline"
-        line = (
-            f"- **{robot}, {plant} plant**: best tuned controller **{s['controller']}** ({kind}): "
-            f"recovers {s['recovered']}/{s['recoverable runs']} recoverable faults, rate "
-            f"{s['rate']}, median worst error after the fault {med} rad."
+    for robot, plant in groups:
+        group = [s for s in tuned if (s["robot"], s["plant"]) == (robot, plant)]
+        bf = best_per_group([s for s in group if s["controller"] in ftc]).get((robot, plant))
+        bb = best_per_group([s for s in group if s["controller"] not in ftc]).get((robot, plant))
+        if bf is None or bb is None:
+            continue
+        lines.append(f"- **{robot}, {plant} plant** (tuned): " + _compare(bf, bb))
+        if plant == "realistic" and robot == "panda":
+            lines.append("  - the project's target on this benchmark: " + _target(bf, bb) + ".")
+    untuned_only = sorted({(s["robot"], s["plant"]) for s in summary} - set(groups))
+    for robot, plant in untuned_only:
+        group = [x for x in summary if (x["robot"], x["plant"]) == (robot, plant) and x["rate"]]
+        if not group:
+            continue
+        bf = best_per_group([dict(x, tuning="tuned") for x in group if x["controller"] in ftc]).get(
+            (robot, plant)
         )
-        if bf is not None and bf is not s:
-            line += (
-                f" Best fault-tolerant controller: {bf['controller']}, "
-                f"{bf['recovered']}/{bf['recoverable runs']}, "
-                f"rate {bf['rate']}."
-            )
-        lines.append(line)
+        bb = best_per_group(
+            [dict(x, tuning="tuned") for x in group if x["controller"] not in ftc]
+        ).get((robot, plant))
+        if bf is None or bb is None:
+            continue
+        lines.append(
+            f"- {robot}, {plant} plant (**untuned**: every controller's `for_robot` design, "
+            "no tuning budget): " + _compare(bf, bb)
+        )
+    notes = [n for n in (_disturbance_note(r) for r in sorted({s["robot"] for s in summary})) if n]
+    if notes:
+        lines += [""] + notes
     lines += [
         "",
         "Rates are over the recoverable faulted test runs; brackets are 95 % bootstrap "
