@@ -139,7 +139,7 @@ def _read_rows(path: Path) -> list[dict]:
 
 
 def _canonical_command(argv: list[str]) -> str:
-    """The command that regenerates the page: without --log, --report-only and --doc paths' quirks."""
+    """The command that regenerates the page (without --log and --report-only)."""
     out, skip = [], False
     for a in argv:
         if skip:
