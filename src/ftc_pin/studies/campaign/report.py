@@ -32,6 +32,9 @@ def summarize(df):
                 ),
                 "median post-fault RMS [rad]": float(ok["rms_after"].median()),
                 "median peak torque [N m]": float(ok["peak_torque"].median()),
+                "median xi_hat - 1/e at the end": float(ok["xi_error"].median())
+                if "xi_error" in ok
+                else math.nan,
             }
         )
     columns = [
@@ -44,6 +47,7 @@ def summarize(df):
         "median fault-tolerance time [s]",
         "median post-fault RMS [rad]",
         "median peak torque [N m]",
+        "median xi_hat - 1/e at the end",
     ]
     return pd.DataFrame(rows, columns=columns)
 

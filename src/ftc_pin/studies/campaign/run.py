@@ -76,6 +76,7 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
             chattering=float(res.chattering_index(onset, end).max()),
             energy=float(res.control_energy().sum()),
         )
+        metrics.update(_estimate_columns(spec, res, robot))
         if spec.keep_series and series_dir is not None:
             write_series(
                 Path(series_dir) / f"{spec.id}.npz",
@@ -93,6 +94,32 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
     row.update(metrics)
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+def _estimate_columns(spec: ScenarioSpec, res, robot) -> dict[str, float]:
+    """The adaptive fault estimate at the end beside the truth it estimates, 1 / e.
+
+    For the per-joint law, xi_hat of the faulted joint (it estimates 1 / e_i); for
+    the paper's scalar law, its single xi_hat (an estimate of 1 / (1 - ||I - E||)).
+    NaN where the controller has no xi_hat or the fault is not a loss of effectiveness.
+    """
+    xi = res.controller_states.get("xi_hat")
+    out = {"xi_hat_end": math.nan, "xi_true": math.nan, "xi_error": math.nan}
+    if xi is None:
+        return out
+    last = np.asarray(xi[-1])
+    if last.ndim == 0:
+        out["xi_hat_end"] = float(last)
+    elif spec.fault_joint is not None:
+        out["xi_hat_end"] = float(last[robot.joint_index(spec.fault_joint)])
+    else:
+        out["xi_hat_end"] = float(last.max())
+    if spec.fault_kind == "loss_of_effectiveness" and spec.factor:
+        out["xi_true"] = 1.0 / float(spec.factor)
+    elif spec.fault_kind is None:
+        out["xi_true"] = 1.0
+    out["xi_error"] = out["xi_hat_end"] - out["xi_true"]
+    return out
 
 
 def _run_one(args: tuple[ScenarioSpec, str | None]) -> dict[str, Any]:

@@ -149,7 +149,8 @@ def write_table(out: str | Path, rows: list[dict[str, Any]] | None = None):
     out = Path(out)
     rows = load_rows(out) if rows is None else rows
     # wall times stay in the row files: the committed table is the same on every rerun
-    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    extra = [c for c in ("xi_hat_end", "xi_true", "xi_error") if any(c in r for r in rows)]
+    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS) + extra)
     if len(df):
         df = df.sort_values(
             ["robot", "plant", "controller", "fault_joint", "factor", "onset", "scenario"]
