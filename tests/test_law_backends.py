@@ -28,6 +28,7 @@ from ftc_pin import (
     Sinusoid,
     SinusoidalVelocityDisturbance,
     Step,
+    load_robot,
     simulate,
 )
 from ftc_pin._jit import python_function
@@ -63,9 +64,15 @@ def option_id(o):
     )
 
 
-@pytest.fixture(params=["two_link", "panda"])
-def robot(request, two_link, panda):
-    return {"two_link": two_link, "panda": panda}[request.param]
+@pytest.fixture(scope="module")
+def one_link():
+    """The bundled arm with joint 2 locked: one joint (n = 1, the smallest case)."""
+    return load_robot("two_link", gravity=9.8, locked_joints=["joint2"])
+
+
+@pytest.fixture(params=["one_link", "two_link", "panda"])
+def robot(request, one_link, two_link, panda):
+    return {"one_link": one_link, "two_link": two_link, "panda": panda}[request.param]
 
 
 def random_inputs(robot, seed):
@@ -275,7 +282,7 @@ def test_on_the_surface_the_switching_term_vanishes(request, two_link, backend, 
     [
         ("paper", "inf", True),  # max |J_i| = lambda
         ("paper", "1", True),  # sum |J_i| = lambda
-        ("paper", "all", False),  # min |J_i| = 0
+        ("paper", "all", None),  # min |J_i| = 0, or lambda with one joint
         ("per_joint", "inf", True),  # joint 1 on the edge, the others at 0
     ],
 )
@@ -285,6 +292,8 @@ def test_dead_zone_edge_belongs_to_the_adaptation(
     """(39)-(40) adapt while ||J|| >= lambda: J = (lambda, 0, ...) exactly (z = 0, z' on
     joint 1 only, chi = 0) adapts; the next float below lambda does not."""
     lam, dt, n = 0.05, 1e-3, robot.nv
+    if first_adapts is None:
+        first_adapts = n == 1
     gains = GAINS.replace(lambda1=lam, lambda2=lam)
     z = np.zeros(n)
     est = n if law == "per_joint" else 1
