@@ -281,3 +281,13 @@ def test_a_start_outside_the_limits_warns_and_the_excursion_is_reported(panda):
         res = simulate(panda, ctrl, ref, duration=0.005, dt=DT)
     viol = res.limit_violation()
     assert viol[3] >= 0.0698 - 1e-12 and np.all(np.delete(viol, 3) == 0.0)
+
+
+def test_divergence_by_the_norm_alone_is_reported_not_an_index_error(two_link):
+    """Every entry under the limit, the norm over it: still a DivergenceError naming a joint."""
+    from ftc_pin import DivergenceError
+
+    big = np.full((3, 2), 0.8e12)  # |tau_i| < 1e12 for each i, ||tau|| > 1e12
+    ctrl = Scripted(two_link, DT, big)
+    with pytest.raises(DivergenceError, match=r"\|\|tau_cmd\|\| = 1.13e\+12 >= 1e\+12"):
+        simulate(two_link, ctrl, Sinusoid.paper(), duration=2 * DT, dt=DT)

@@ -269,9 +269,13 @@ def simulate(
     label = type(controller).__name__
 
     def diverged(k: int, tk: float, what: str, x: np.ndarray, limit: float) -> None:
-        bad = ~np.isfinite(x) | (np.abs(x) >= limit)
-        i = int(np.flatnonzero(bad)[0])
-        reason = "not finite" if not np.isfinite(x[i]) else f"|{what}| >= {limit:g}"
+        bad = np.flatnonzero(~np.isfinite(x) | (np.abs(x) >= limit))
+        if bad.size:
+            i = int(bad[0])
+            reason = "not finite" if not np.isfinite(x[i]) else f"|{what}| >= {limit:g}"
+        else:  # no single entry is past the limit, but the vector's norm is
+            i = int(np.argmax(np.abs(x)))
+            reason = f"||{what}|| = {float(np.linalg.norm(x)):.3g} >= {limit:g}"
         bar.close()
         raise DivergenceError(tk, k, names[i], what, float(x[i]), reason)
 
@@ -327,10 +331,9 @@ def simulate(
                     v[mask] = 0.0  # the joint is caught and held
             q, v = eng.advance(tk, q, v, tau_a, dt, lock)
             if not (v @ v < vmax2 and q @ q < qmax2):  # also False for NaN
-                if not np.all(np.abs(v) < vmax):
+                if not v @ v < vmax2:
                     diverged(k + 1, tk + dt, "v", v, vmax)
-                if not np.all(np.abs(q) < qmax):
-                    diverged(k + 1, tk + dt, "q", q, qmax)
+                diverged(k + 1, tk + dt, "q", q, qmax)
             if k % chunk == 0:
                 bar.update(min(chunk, steps - bar.n))
     finally:
