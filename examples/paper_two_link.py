@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.view or args.html:
         from ftc_pin.viewer import FaultViewer
 
-        with FaultViewer(res.robot) as viewer:  # stops the MeshCat server it started
+        with FaultViewer(res.robot, live=args.view) as viewer:  # a server only for --view
             if args.html:
                 print(f"  wrote {viewer.save_html(res, args.html)}")
             if args.view:  # pragma: no cover - interactive
