@@ -85,6 +85,9 @@ _CUE_HTML = """
       });
     });
     if (!any) lines.push("no active fault");
+    (s.detections || []).forEach(function (d) {
+      if (t >= d.time) { lines.push(d.text); }
+    });
     el.textContent = lines.join("\\n");
     el.style.color = any ? "#ff8080" : "#ffffff";
     requestAnimationFrame(tick);
@@ -311,8 +314,8 @@ class FaultViewer:
         """Pinocchio joint ids (1-based) faulted at sample k."""
         return frozenset(int(i) + 1 for i in np.flatnonzero(result.fault_active[k]))
 
-    def _cue_schedule(self, result: SimulationResult) -> dict[str, object]:
-        """Fault intervals per joint, for the replay's on-screen cue."""
+    def _cue_schedule(self, result: SimulationResult, diagnosis=None) -> dict[str, object]:
+        """Fault intervals per joint, and the diagnosis' detections, for the on-screen cue."""
         faults = []
         for j, name in enumerate(self.robot.joint_names):
             active = np.asarray(result.fault_active[:, j], dtype=np.int8)
@@ -329,7 +332,26 @@ class FaultViewer:
                         type(f).__name__ + (f" e = {factor:g}" if factor is not None else "")
                     )
             faults.append({"joint": name, "what": ", ".join(kinds), "intervals": intervals})
-        return {"duration": float(result.t[-1]), "faults": faults, "robot": self.robot.name}
+        detections = []
+        for ev in getattr(diagnosis, "events", ()) if diagnosis is not None else ():
+            names = ev.names or tuple(self.robot.joint_names[j] for j in ev.joints)
+            parts = []
+            for i, name in enumerate(names):
+                kind = ev.kinds[i] if ev.kinds else ev.kind
+                sym = "e^" if kind == "loss_of_effectiveness" else kind
+                parts.append(f"{name} ({sym} = {ev.estimate[i]:.2f})")
+            detections.append(
+                {
+                    "time": float(ev.time),
+                    "text": f"detected at {ev.time:.2f} s: " + ", ".join(parts),
+                }
+            )
+        return {
+            "duration": float(result.t[-1]),
+            "faults": faults,
+            "robot": self.robot.name,
+            "detections": detections,
+        }
 
     # ------------------------------------------------------------------ show
     def display(
@@ -400,8 +422,13 @@ class FaultViewer:
         fps: float = 30.0,
         autoplay: bool = True,
         loop: bool = True,
+        diagnosis=None,
     ) -> Path:
         """Write the run as one self-contained HTML file that plays offline.
+
+        With a :class:`~ftc_pin.diagnosis.Diagnosis` of the run (``diagnosis=``),
+        the overlay also shows each detection from its time on, e.g.
+        "detected at 3.04 s: panda_joint2 (e^ = 0.49)".
 
         The replay plays as soon as it is opened and loops (``autoplay=False``: it
         waits for "play" in MeshCat's Animations panel; ``loop=False``: it plays
@@ -417,7 +444,7 @@ class FaultViewer:
         qs = list(result.q[::step]) + list(result.q_ref[::step])
         framing = self.frame_camera(qs)
         html = self._window.get_scene()
-        cue = _CUE_HTML.replace("__SCHEDULE__", json.dumps(self._cue_schedule(result)))
+        cue = _CUE_HTML.replace("__SCHEDULE__", json.dumps(self._cue_schedule(result, diagnosis)))
         camera = _CAMERA_HTML.replace("__FRAMING__", json.dumps(framing))
         html = html.replace("</body>", camera + cue + "\n</body>", 1)
         path = Path(path)

@@ -459,7 +459,8 @@ class AdaptiveDSMC(Controller):
 class FixedDSMC(AdaptiveDSMC):
     """The paper's DSMC with the adaptation off: K_hat = K0 and xi_hat = xi0 for good.
 
-    ``AdaptiveDSMC(..., adapt=False)`` under its own name; same arguments. The
+    ``AdaptiveDSMC(..., adapt=False)`` under its own name; same arguments (an
+    ``options=`` given is used with ``adapt`` set to False, whatever it says). The
     fixed values are the gains' ``K0`` [N m] and ``xi0``, e.g.
     ``DSMCGains.two_link_fixed()``.
     """
