@@ -291,3 +291,29 @@ def test_divergence_by_the_norm_alone_is_reported_not_an_index_error(two_link):
     ctrl = Scripted(two_link, DT, big)
     with pytest.raises(DivergenceError, match=r"\|\|tau_cmd\|\| = 1.13e\+12 >= 1e\+12"):
         simulate(two_link, ctrl, Sinusoid.paper(), duration=2 * DT, dt=DT)
+
+
+@pytest.mark.parametrize(
+    "kw", [{"time_constant": 1e-3}, {"rate_limit": 1000.0}, {"delay": 2e-3}, {}]
+)
+def test_a_loss_after_the_drive_scales_its_output_exactly_and_leaves_its_state_alone(two_link, kw):
+    """e = 0.5 after a lag, a rate limit or a delay delivers exactly half the drive's output."""
+    steps = 60
+    cmd = np.tile([10.0, 4.0], (steps + 1, 1))
+    faults = [LossOfEffectiveness("joint1", schedule=Step(0.0), factor=0.5)]
+
+    def run(fs):
+        ctrl = Scripted(two_link, DT, cmd)
+        return simulate(
+            two_link,
+            ctrl,
+            Sinusoid.paper(),
+            duration=steps * DT,
+            dt=DT,
+            faults=fs,
+            actuators=Actuators(**kw),
+        )
+
+    healthy, faulted = run(()), run(faults)
+    np.testing.assert_array_equal(faulted.tau_applied[:, 0], 0.5 * healthy.tau_applied[:, 0])
+    np.testing.assert_array_equal(faulted.tau_applied[:, 1], healthy.tau_applied[:, 1])

@@ -191,4 +191,6 @@ class ActuatorChain:
             self.saturated = np.abs(u) > self.limit
             if self.saturated.any():
                 u = np.clip(u, -self.limit, self.limit)
-        return u.copy() if u is tau_cmd else u
+        # a copy: the caller applies the actuator faults in place, which must not reach
+        # the stages' own state (the delay line, the rate limiter, the lag)
+        return u.copy()
