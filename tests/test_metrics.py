@@ -597,3 +597,10 @@ def test_result_energy_of_a_constant_is_c2_times_the_duration(robot):
     tau = np.full((t.size, 2), 3.0)
     res = make_result(robot, t, z=np.zeros((t.size, 2)), z_dot=np.zeros((t.size, 2)), tau=tau)
     np.testing.assert_allclose(res.control_energy(0.5, 1.5), [9.0, 9.0])
+
+
+def test_chattering_of_two_samples_is_their_change_over_their_span():
+    t = np.array([0.0, 0.5])
+    tau = np.array([[1.0, -2.0], [2.0, 2.0]])
+    np.testing.assert_allclose(m.chattering(t, tau), [2.0, 8.0])
+    np.testing.assert_array_equal(m.chattering(t[:1], tau[:1]), [0.0, 0.0])

@@ -60,7 +60,7 @@ def window(t: np.ndarray, t0: float, t1: float) -> slice:
     Raises:
         FaultError: the window holds no sample.
     """
-    i0 = int(np.searchsorted(t, t0 - 1e-12, side="left"))
+    i0 = int(np.searchsorted(t, t0 - 1e-12))
     i1 = int(np.searchsorted(t, t1 + 1e-12, side="right"))
     if i1 - i0 < 1:
         raise FaultError(f"window [{t0}, {t1}] s holds no sample (run is {t[-1]:.6g} s)")
@@ -103,8 +103,8 @@ def moving_average(x: np.ndarray, width: int) -> np.ndarray:
     c = np.concatenate(([0.0], np.cumsum(x)))
     n = x.size
     half = width // 2
-    lo = np.clip(np.arange(n) - half, 0, n)
-    hi = np.clip(np.arange(n) + width - half, 0, n)
+    lo = np.maximum(np.arange(n) - half, 0)
+    hi = np.minimum(np.arange(n) + width - half, n)
     return (c[hi] - c[lo]) / (hi - lo)
 
 
@@ -130,21 +130,22 @@ def torque_reconvergence_time(
     Raises:
         FaultError: the run is shorter than two periods after ``start`` plus the window.
     """
-    if not period or not math.isfinite(float(period)) or period <= 0:
+    p = math.nan if period is None else float(period)
+    if not (p > 0 and math.isfinite(p)):  # also refuses NaN
         raise FaultError("torque_reconvergence_time needs the period of a periodic reference")
     dt = float(t[1] - t[0])
-    per = int(round(float(period) / dt))
+    per = int(round(p / dt))
     width = max(1, int(round(smoothing / dt)))
     avg = moving_average(tau, width)
     end = avg.size - width
-    if end - per < 0 or t[end - 1] - start < 2 * float(period):
+    if end - per < 0 or t[end - 1] - start < 2 * p:
         raise FaultError(
             "the run must last at least two reference periods after the start "
             "(plus the smoothing window)"
         )
     profile = avg[end - per : end]
     # align the profile with absolute time: sample k matches profile[(k - (end - per)) % per]
-    idx = (np.arange(end) - (end - per)) % per
+    idx = (np.arange(end) - end) % per
     dev = np.abs(avg[:end] - profile[idx])
     band = band_fraction * max(float(np.abs(profile).max()), 1e-12)
     ok = dev <= band
@@ -165,10 +166,9 @@ def max_abs(x: np.ndarray) -> np.ndarray:
 
 def chattering(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Total variation of ``tau`` per second along the first axis [unit of tau / s]."""
-    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
-    if span <= 0.0:
+    if len(t) < 2:
         return np.zeros(np.shape(tau)[1:])
-    return np.abs(np.diff(tau, axis=0)).sum(axis=0) / span
+    return np.abs(np.diff(tau, axis=0)).sum(axis=0) / float(t[-1] - t[0])
 
 
 def energy(tau: np.ndarray, dt: float) -> np.ndarray:
