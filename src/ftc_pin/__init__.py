@@ -7,10 +7,15 @@ The package follows the data flow, one home per stage:
   adaptive DSMC law (:mod:`ftc_pin.control.law`, its only implementation), gains, baselines;
 - :mod:`ftc_pin.references`, :mod:`ftc_pin.disturbances`: what the arm tracks and what
   pushes it;
-- :mod:`ftc_pin.faults`: stages on the actuation path between controller and plant;
+- :mod:`ftc_pin.faults`: stages on the actuation path between controller and plant, and
+  sensor faults on the way back;
+- :mod:`ftc_pin.plant`: the true arm (payloads, perturbations), actuators, sensors, presets,
+  MuJoCo;
 - :mod:`ftc_pin.sim`: the closed loop (:func:`simulate`), its integrators, the
   :class:`SimulationResult`, and :class:`Scenario`, the one description of a run;
-- :mod:`ftc_pin.analysis`: metrics (pure functions of arrays) and figures;
+- :mod:`ftc_pin.analysis`: metrics (pure functions of arrays), feasibility, statistics, figures;
+- :mod:`ftc_pin.diagnosis`: the momentum observer, detection, isolation, estimation
+  (:func:`diagnose` turns a result into a :class:`Diagnosis`);
 - :mod:`ftc_pin.viewer`: MeshCat replays;
 - :mod:`ftc_pin.studies`: the paper's reproduction, the Panda example, campaigns, the
   runner; :mod:`ftc_pin.cli` on top.
@@ -20,12 +25,15 @@ classes :class:`Controller`, :class:`ActuatorFault`, :class:`Schedule`,
 :class:`Reference` and :class:`Disturbance`.
 """
 
+from .control.active import ObserverCompensated
 from .control.base import Controller
 from .control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
 from .control.dsmc import AdaptiveDSMC, DSMCOptions, FixedDSMC
 from .control.gains import DSMCGains
 from .control.pid import ComputedTorquePID, PIDGains
 from .control.supertwisting import STAGains, SuperTwistingSMC
+from .diagnosis.detect import Diagnosis, diagnose
+from .diagnosis.observer import MomentumObserver
 from .disturbances import Disturbance, FunctionDisturbance, SinusoidalVelocityDisturbance
 from .exceptions import (
     CampaignError,
@@ -63,6 +71,9 @@ __all__ = [
     "BiasActuator",
     "CTCGains",
     "CampaignError",
+    "Diagnosis",
+    "MomentumObserver",
+    "ObserverCompensated",
     "ComputedTorquePD",
     "ComputedTorquePID",
     "Controller",
@@ -102,6 +113,7 @@ __all__ = [
     "UrdfError",
     "__version__",
     "load_robot",
+    "diagnose",
     "make_fault",
     "simulate",
 ]
