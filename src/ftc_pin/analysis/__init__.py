@@ -1,1 +1,1 @@
-"""Judging a run: metrics on sampled signals, and the figures."""
+"""Judging a run: metrics on sampled signals, feasibility of a fault, statistics, figures."""

@@ -1,4 +1,4 @@
-"""Writes ``docs/reproduction.md`` from a :class:`~ftc_pin.reproduce.Reproduction`.
+"""Writes ``docs/reproduction.md`` from a :class:`~ftc_pin.studies.paper.reproduce.Reproduction`.
 
 Every number on the page comes from the run that writes it.
 """
