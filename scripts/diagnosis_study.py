@@ -497,10 +497,10 @@ def blocks(*, pi, truth, th, gum, ablation, rows, chunks, wall, figs, case, timi
         )
     res += [
         "",
-        f"*Applied effectiveness*: because of the plant defect under Limits, the drive "
-        f"delivered {realised.min():.3f} to {realised.max():.3f} of its healthy torque, not "
-        f"{FACTOR} (predicted for a steady torque: "
-        f"{FACTOR * (1 - math.exp(-1)) / (1 - math.exp(-1) * FACTOR):.3f}). The column is "
+        f"*Applied effectiveness*: the drive delivered {realised.min():.3f} to "
+        f"{realised.max():.3f} of its healthy torque (the fault's factor is {FACTOR}; the "
+        "plant applies it after the drive's lag, so a steady torque receives exactly "
+        f"{FACTOR}). The column is "
         "that truth, measured from each run as the observer would see it with perfect "
         "sensors: over the 0.2 s from the onset, the true unexplained torque (applied minus "
         "healthy drive output) regressed on the healthy drive output, both through the "

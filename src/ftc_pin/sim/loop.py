@@ -138,7 +138,8 @@ def simulate(
         integrator: ``"rk4"`` or ``"semi_implicit_euler"`` (Pinocchio engine).
         substeps: plant integration steps per control period.
         progress: show a progress bar (None: only on a terminal).
-        max_velocity: |v| above which the run counts as diverged [rad/s];
+        max_velocity: speed above which the run counts as diverged [rad/s]: the
+            Euclidean norm ||v|| over the joints is checked (so also every |v_i|);
             default max(1000, 100 x the largest URDF velocity limit).
         plant: the true arm, when it is not ``robot`` (a payload, other masses:
             :func:`ftc_pin.plant.make_plant`); same joints in the same order.
