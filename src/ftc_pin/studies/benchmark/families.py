@@ -159,25 +159,13 @@ FAMILIES: Mapping[str, Family] = {
     "super-twisting": Family("super-twisting", {"omega": _OMEGA, "L": (0.1, 10.0, 1.0)}, _sta),
     "DSMC paper law": Family(
         "DSMC paper law",
-        {
-            "omega": _OMEGA,
-            "rho": (0.2, 5.0, 1.0),
-            "beta": (0.01, 1.0, 0.1),
-            "K0": (1e-4, 0.05, 0.005),
-            "layer": (1.0, 8.0, 2.0),
-        },
+        _DSMC_SPACE,
         _dsmc("paper"),
         passive_ftc=True,
     ),
     "DSMC per joint": Family(
         "DSMC per joint",
-        {
-            "omega": _OMEGA,
-            "rho": (0.2, 5.0, 1.0),
-            "beta": (0.01, 1.0, 0.1),
-            "K0": (1e-4, 0.05, 0.005),
-            "layer": (1.0, 8.0, 2.0),
-        },
+        _DSMC_SPACE,
         _dsmc("per_joint"),
         passive_ftc=True,
     ),
