@@ -190,7 +190,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     doc = json.loads(presets_path.read_text())
     summary = summarize(rows)
     if args.doc:
-        path = write_report(summary, doc, args.doc, command=command, timing=timing)
+        path = write_report(summary, doc, args.doc, command=command, timing=timing, rows=rows)
         print(f"wrote {path}")
     for s in summary:
         print(

@@ -207,23 +207,26 @@ def _target(bf: Mapping[str, Any], bb: Mapping[str, Any]) -> str:
     return f"target {'**met**' if met else '**not met**'}: " + "; ".join(parts)
 
 
-def _disturbance_note(robot: str) -> str | None:
-    """Why a robot can fail even healthy: the static error a bandwidth-limited loop leaves."""
-    from ...control.workspace import design, workspace_stats
-    from .cases import DT, model_of
+def _no_recovery_note(robot: str, rows: Sequence[Mapping[str, Any]]) -> str | None:
+    """For a robot where no run recovered: which band fails, and the lightest joint's inertia."""
+    from ...control.workspace import workspace_stats
+    from .cases import model_of
 
+    mine = [r for r in rows if r["robot"] == robot and r["status"] == "ok"]
+    if not mine or any(r["recovered"] for r in mine):
+        return None
+    inside = sum(float(r["worst_after"]) <= 0.02 for r in mine)
     m = model_of(robot)
     h = np.asarray(workspace_stats(m).h_max)
-    err = 0.2 / (design(m, DT).omega ** 2 * h)
-    j = int(np.argmax(err))
-    if err[j] <= 0.02:
-        return None
+    j = int(np.argmin(h))
     return (
-        f"On the {robot}, joint {m.joint_names[j]!r} has at most {h[j]:.3g} kg m^2 of inertia "
-        f"over the workspace: a loop of bandwidth {design(m, DT).omega[j]:.0f} rad/s (the "
-        f"1 kHz limit of `for_robot`) leaves a static error of at least 0.2 / (omega^2 h) = "
-        f"{err[j]:.3g} rad under the benchmark's 0.2 N m disturbance, beyond the 0.02 rad "
-        "band: the scenario, not a fault, defeats every controller there."
+        f"On the {robot} no run recovers, healthy ones included. In {inside} of its {len(mine)} "
+        "completed runs the position error stays inside the 0.02 rad band: what fails there is "
+        f"the speed band (|z'| <= 0.5 rad/s). Its lightest joint, {m.joint_names[j]!r}, has at "
+        f"most {h[j]:.2g} kg m^2 of inertia over the workspace, so the benchmark's 0.2 N m "
+        f"disturbance alone accelerates it at up to {0.2 / h[j]:.0f} rad/s^2, and the "
+        "controllers' switching and feedback make it jitter faster than the band allows: the "
+        "scenario, more than the faults, defeats every controller there."
     )
 
 
@@ -234,6 +237,7 @@ def write_report(
     *,
     command: str,
     timing: Mapping[str, float],
+    rows: Sequence[Mapping[str, Any]] | None = None,
 ) -> Path:
     """Write the benchmark page: verdict first, then one table per robot and plant."""
     path = Path(path)
@@ -277,7 +281,8 @@ def write_report(
             f"- {robot}, {plant} plant (**untuned**: every controller's `for_robot` design, "
             "no tuning budget): " + _compare(bf, bb)
         )
-    notes = [n for n in (_disturbance_note(r) for r in sorted({s["robot"] for s in summary})) if n]
+    robots = sorted({s["robot"] for s in summary})
+    notes = [n for n in (_no_recovery_note(r, rows or []) for r in robots) if n]
     if notes:
         lines += [""] + notes
     lines += [
