@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .argtypes import positive_float, positive_int
 from .exceptions import FtcPinError
 from .robot.loading import BUNDLED_ROBOTS, load_robot
 from .studies.runner import Interrupted
@@ -188,28 +189,8 @@ def _probe_folder(folder: Path, what: str) -> None:
         raise FtcPinError(f"{what}: cannot write in {folder} ({_why(exc)})") from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{n}: expected an integer >= 1")
-    return n
-
-
-def _positive_float(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (x > 0 and x < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text}: expected a finite number > 0")
-    return x
-
-
 def _fps(text: str) -> float:
-    x = _positive_float(text)
+    x = positive_float(text)
     if x > 240:
         raise argparse.ArgumentTypeError(f"{text}: expected at most 240 frames per second")
     return x
@@ -256,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log", default=None, help="also write progress and notes to this file")
     parser.add_argument(
         "--progress-every",
-        type=_positive_float,
+        type=positive_float,
         default=None,
         metavar="SECONDS",
         help="seconds between progress lines when not on a terminal (default: 10)",
@@ -278,13 +259,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
     p.add_argument(
-        "--dt", type=_positive_float, default=1e-4, help="control period [s] (default: 1e-4)"
+        "--dt", type=positive_float, default=1e-4, help="control period [s] (default: 1e-4)"
     )
     p.add_argument(
-        "--substeps", type=_positive_int, default=1, help="plant steps per control period"
+        "--substeps", type=positive_int, default=1, help="plant steps per control period"
     )
     p.add_argument(
-        "--workers", type=_positive_int, default=None, help="processes (default: all cores)"
+        "--workers", type=positive_int, default=None, help="processes (default: all cores)"
     )
     p.add_argument("--check-dt", action="store_true", help="also run the documented gains at dt/2")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -321,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--dt",
-        type=_positive_float,
+        type=positive_float,
         default=None,
         help="control period [s] (default: 1e-4 two_link, 1e-3 panda)",
     )
@@ -347,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --view: the address the live viewer listens on (default: 127.0.0.1; "
         "another one makes it reachable from the network)",
     )
-    p.add_argument("--speed", type=_positive_float, default=1.0, help="live playback speed")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="live playback speed")
     p.set_defaults(func=_animate)
 
     p = sub.add_parser(
@@ -366,13 +347,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--scheduler-timeout",
-        type=_positive_float,
+        type=positive_float,
         default=10.0,
         metavar="SECONDS",
         help="give up if the scheduler does not answer within this time (default: 10)",
     )
     p.add_argument(
-        "--workers", type=_positive_int, default=None, help="local processes (default: all)"
+        "--workers", type=positive_int, default=None, help="local processes (default: all)"
     )
     p.add_argument("--keep-series", action="store_true", help="keep each run's time series")
     p.add_argument(

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+from ...argtypes import positive_int
 from ...exceptions import FtcPinError
 from .cases import BENCH_ROBOTS, PLANTS
 from .families import FAMILIES
@@ -31,16 +32,6 @@ def _list(choices):
     return parse
 
 
-def _positive(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{n}: expected an integer >= 1")
-    return n
-
-
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--robots",
@@ -61,8 +52,8 @@ def _common(p: argparse.ArgumentParser) -> None:
         help=f"comma-separated, of {', '.join(FAMILIES)} (default: all)",
     )
     p.add_argument("--out", default="benchmark-out", help="work folder (default: benchmark-out)")
-    p.add_argument("--workers", type=_positive, default=None, help="processes (default: all)")
-    p.add_argument("--trials", type=_positive, default=16, help="tuning budget per controller")
+    p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all)")
+    p.add_argument("--trials", type=positive_int, default=16, help="tuning budget per controller")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser")
 
 
