@@ -140,6 +140,12 @@ def bench_stages() -> dict:
         "actuators + sensors": {"actuators": fr.actuators, "sensors": fr.sensors},
         "ideal stages given explicitly": {"actuators": Actuators(), "sensors": Sensors()},
     }
+    try:
+        import mujoco  # noqa: F401
+
+        variants["ideal loop, MuJoCo engine"] = {"engine": "mujoco"}
+    except ImportError:  # an extra: the row is left out
+        pass
     ctrl = AdaptiveDSMC(
         robot,
         DSMCGains.panda_1khz(),
