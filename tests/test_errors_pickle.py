@@ -37,6 +37,10 @@ SAMPLES: dict[type, FtcPinError] = {
     exceptions.DivergenceError: exceptions.DivergenceError(
         1.25, 1250, "joint2", "v", float("inf"), "velocity is not finite"
     ),
+    exceptions.RobotError: exceptions.RobotError("127.0.0.2", "connection refused"),
+    exceptions.ReflexError: exceptions.ReflexError(
+        "127.0.0.2", 0.25, 250, ["controller_torque_discontinuity"], "motion aborted", "run.parquet"
+    ),
     Interrupted: Interrupted(signal.SIGTERM),
 }
 

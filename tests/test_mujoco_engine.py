@@ -50,7 +50,7 @@ from ftc_pin.plant.mujoco import (  # noqa: E402
     _joint_indices,
     mujoco_model,
 )
-from ftc_pin.sim.engine import PinocchioEngine  # noqa: E402
+from ftc_pin.plant.engine import PinocchioEngine  # noqa: E402
 
 DT = 1e-3  # s
 STEPS = 500  # 0.5 s

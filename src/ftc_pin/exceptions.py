@@ -21,6 +21,8 @@ __all__ = [
     "GainError",
     "JointNotFoundError",
     "NonFiniteError",
+    "ReflexError",
+    "RobotError",
     "UnsupportedJointError",
     "UrdfError",
 ]
@@ -164,6 +166,66 @@ class DivergenceError(FtcPinError, RuntimeError):
         super().__init__(
             f"simulation diverged at t = {time:.6g} s (step {step}): "
             f"{quantity} of joint {joint!r} is {value:.6g} ({reason})"
+        )
+
+
+    @classmethod
+    def first(cls, names, step: int, time: float, what: str, x, limit: float) -> DivergenceError:
+        """The error naming the first entry of ``x`` that is not finite or reaches ``limit``."""
+        import numpy as np
+
+        x = np.asarray(x, dtype=float)
+        bad = np.flatnonzero(~np.isfinite(x) | (np.abs(x) >= limit))
+        if bad.size:
+            i = int(bad[0])
+            reason = "not finite" if not np.isfinite(x[i]) else f"|{what}| >= {limit:g}"
+        else:  # no single entry is past the limit, but the vector's norm is
+            i = int(np.argmax(np.abs(x)))
+            reason = f"||{what}|| = {float(np.linalg.norm(x)):.3g} >= {limit:g}"
+        return cls(time, step, names[i], what, float(x[i]), reason)
+
+
+class RobotError(FtcPinError, RuntimeError):
+    """A robot refused a connection or a command, or its link broke.
+
+    Attributes:
+        address: the robot's address.
+        detail: what the robot or its client said.
+    """
+
+    def __init__(self, address: str, detail: str) -> None:
+        self.address = address
+        self.detail = detail
+        super().__init__(f"robot at {address}: {detail}")
+
+
+class ReflexError(RobotError):
+    """The robot stopped the motion with a reflex (its own safety rules).
+
+    Attributes:
+        address: the robot's address.
+        time: the loop's time [s] when it happened; step: the period.
+        reflexes: the robot's error names (e.g. ``("controller_torque_discontinuity",)``).
+        log: where the run so far was saved (None if it was not).
+    """
+
+    def __init__(
+        self,
+        address: str,
+        time: float,
+        step: int,
+        reflexes: Sequence[str],
+        detail: str,
+        log: str | None = None,
+    ) -> None:
+        self.time = time
+        self.step = step
+        self.reflexes = tuple(reflexes)
+        self.log = log
+        names = ", ".join(self.reflexes) or "unknown"
+        saved = f"; the run so far is in {log}" if log else ""
+        super().__init__(
+            address, f"reflex at t = {time:.4f} s (period {step}): {names} ({detail}){saved}"
         )
 
 

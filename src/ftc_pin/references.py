@@ -10,7 +10,14 @@ import numpy as np
 
 from .exceptions import FaultError
 
-__all__ = ["MinimumJerk", "MinimumJerkPath", "Reference", "Sinusoid", "check_reference_limits"]
+__all__ = [
+    "MinimumJerk",
+    "MinimumJerkPath",
+    "Reference",
+    "Sinusoid",
+    "Tabulated",
+    "check_reference_limits",
+]
 
 
 def _vec(name: str, x: float | Sequence[float], n: int | None = None) -> np.ndarray:
@@ -230,6 +237,54 @@ class MinimumJerkPath(Reference):
     @property
     def duration(self) -> float:
         return float(self.times[-1])
+
+
+class Tabulated(Reference):
+    """A reference given by samples (a recorded run's), linear between them.
+
+    Args:
+        t: sample times [s], increasing, shape (N,).
+        q, v, a: positions, velocities, accelerations, shape (N, n).
+        period: the period [s] of the reference it was sampled from, if periodic.
+    """
+
+    def __init__(
+        self,
+        t: np.ndarray,
+        q: np.ndarray,
+        v: np.ndarray,
+        a: np.ndarray,
+        period: float | None = None,
+    ) -> None:
+        t = np.asarray(t, dtype=float)
+        arrs = [np.asarray(x, dtype=float) for x in (q, v, a)]
+        if t.ndim != 1 or t.size < 1 or np.any(np.diff(t) <= 0):
+            raise FaultError("Tabulated: t must be increasing sample times")
+        for name, x in zip("qva", arrs):
+            if x.ndim != 2 or x.shape[0] != t.size or not np.all(np.isfinite(x)):
+                raise FaultError(f"Tabulated: {name} has shape {x.shape}; expected ({t.size}, n)")
+        self.t, self.q, self.v, self.a = t, *arrs
+        self.n = int(arrs[0].shape[1])
+        self._period = None if period is None else float(period)
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        k = np.searchsorted(self.t, t)
+        exact = (k < self.t.size) & (self.t[np.minimum(k, self.t.size - 1)] == t)
+        if exact.all():
+            return self.q[k].copy(), self.v[k].copy(), self.a[k].copy()
+        return tuple(
+            np.column_stack([np.interp(t, self.t, x[:, j]) for j in range(self.n)])
+            for x in (self.q, self.v, self.a)
+        )
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, a = self.sample(np.array([t]))
+        return q[0], v[0], a[0]
+
+    @property
+    def period(self) -> float | None:
+        return self._period
 
 
 def check_reference_limits(

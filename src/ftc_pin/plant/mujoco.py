@@ -6,7 +6,7 @@ mass matrix and bias forces (its own CRB and RNE) and steps with its own
 integrator. It answers the question "is this result an artefact of
 simulating the plant with the controller's own dynamics code?".
 
-What is shared with :class:`~ftc_pin.sim.engine.PinocchioEngine`, on purpose,
+What is shared with :class:`~ftc_pin.plant.engine.PinocchioEngine`, on purpose,
 so that the two engines differ only in their rigid-body dynamics and their
 integration code:
 
@@ -64,7 +64,7 @@ import numpy as np
 from ..disturbances import Disturbance
 from ..exceptions import GainError
 from ..robot.model import Robot
-from ..sim.engine import Engine
+from .engine import Engine
 from .mujoco_model import (
     MUJOCO_INTEGRATORS,
     MujocoError,

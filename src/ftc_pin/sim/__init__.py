@@ -1,6 +1,6 @@
 """The simulator: the closed loop, its integrators, the result, and the scenario of a run."""
 
-from .integrators import INTEGRATORS, Integrator
+from ..plant.integrators import INTEGRATORS, Integrator
 from .loop import simulate
 from .result import SimulationResult
 from .scenario import Scenario

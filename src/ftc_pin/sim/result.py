@@ -21,6 +21,8 @@ from ..plant.actuators import Actuators
 from ..plant.sensors import Sensors
 from ..references import Reference
 from ..robot.model import Robot
+from ..runtime.safety import SafetyReport
+from ..runtime.timing import TickTiming
 
 __all__ = ["SimulationResult"]
 
@@ -58,6 +60,14 @@ class SimulationResult:
             saturation or rate limit changed the command (bool).
         plant: the true arm (``robot`` unless a mismatched plant was given).
         actuators, sensors: the plant's actuator and sensor settings.
+        safety: what the safety layer did, or in record mode would have done
+            (:class:`~ftc_pin.runtime.safety.SafetyReport`).
+        timing: the tick's per-period timing (:class:`~ftc_pin.runtime.timing.TickTiming`).
+        extras: further signals by name, one row per sample: ``"tau_sent"``
+            (the wire command, when it differs from ``tau_cmd``), ``"tau_J"``
+            (a robot's measured joint torques), ``"robot_time"`` (a robot's clock).
+        meta: plain data about the run (source, controller, gains, faults,
+            model, software versions); saved with a log.
     """
 
     robot: Robot
@@ -85,6 +95,21 @@ class SimulationResult:
     plant: Robot | None = None
     actuators: Actuators | None = None
     sensors: Sensors | None = None
+    safety: SafetyReport | None = None
+    timing: TickTiming | None = None
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+    meta: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the run ended before its planned duration (a safety trip or a reflex)."""
+        return bool(self.safety is not None and self.safety.stopped)
+
+    def save(self, path) -> object:
+        """Write the run to a Parquet file (:func:`ftc_pin.sim.log.save_result`)."""
+        from .log import save_result
+
+        return save_result(self, path)
 
     # ------------------------------------------------------------ conveniences
     @property

@@ -17,7 +17,7 @@ from ..plant.presets import PlantPreset
 from ..plant.sensors import Sensors
 from ..references import Reference
 from ..robot.model import Robot
-from .integrators import Integrator
+from ..plant.integrators import Integrator
 from .loop import simulate
 from .result import SimulationResult
 

@@ -3,7 +3,7 @@
 An engine owns the plant's dynamics. It is given the torque the actuators
 apply, held over the period (zero-order hold), and advances the true state.
 :class:`PinocchioEngine` integrates Pinocchio's ABA with RK4 or semi-implicit
-Euler (:mod:`ftc_pin.sim.integrators`); :mod:`ftc_pin.plant.mujoco` provides
+Euler (:mod:`ftc_pin.plant.integrators`); :mod:`ftc_pin.plant.mujoco` provides
 an independent engine on MuJoCo. Both add the disturbance tau_d(t, q, v) and
 subtract the URDF friction F(v) = damping v + coulomb sgn(v) of the plant's
 :class:`~ftc_pin.Robot`, and both hold locked joints still.

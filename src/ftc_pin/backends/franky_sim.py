@@ -1,0 +1,247 @@
+"""A simulated Franka that speaks libfranka's network protocol, on loopback (franky-sim).
+
+``franky-sim`` (``pip install 'ftc_pin[franka]'``) serves a MuJoCo FR3 on the
+robot's own ports (TCP 1337 for commands, UDP for the 1 kHz state and command
+stream), so :class:`~ftc_pin.backends.franka.FrankaRobot` talks to it exactly
+as to a robot, through ``pylibfranka``. libfranka always connects to port
+1337, so each server takes its own loopback address (127.x.y.z).
+
+This module runs such a server as a child process::
+
+    python -m ftc_pin.backends.franky_sim --host 127.0.0.2            # until Ctrl+C
+
+    with FrankySim() as sim:          # a free loopback address, stopped on exit
+        robot = FrankaRobot(sim.address, model)
+
+Two changes to franky-sim's own server loop, both for testing on a loaded machine:
+
+- **lockstep**: while a motion runs, the simulation steps one period only
+  after the client's command for the last state arrived (or after
+  ``--timeout`` seconds), so a slow machine slows the robot down instead of
+  dropping commands; without ``--realtime`` it runs as fast as the client.
+  A real robot does not wait: the latency figures of ``docs/performance.md``
+  measure the tick itself;
+- **loopback only**: franky-sim 1.0.4 binds its UDP socket to 0.0.0.0; this
+  server binds it to its own loopback address (``tests/test_franka.py`` checks
+  that the process listens nowhere else).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ..exceptions import RobotError
+
+__all__ = ["FRANKY_SIM_URDF", "FrankySim", "free_loopback_address", "main", "serve"]
+
+
+def _urdf_path() -> Path:
+    import franky_sim.urdf
+
+    return Path(franky_sim.urdf.URDF_PATH)
+
+
+def __getattr__(name: str):
+    if name == "FRANKY_SIM_URDF":  # lazily: franky-sim is an optional dependency
+        return _urdf_path()
+    raise AttributeError(name)
+
+
+def free_loopback_address(rng: random.Random | None = None) -> str:
+    """A 127.x.y.z address whose port 1337 (TCP) and 1338 (gripper) are free."""
+    rng = rng or random.Random()
+    for _ in range(200):
+        host = f"127.{rng.randint(1, 254)}.{rng.randint(0, 255)}.{rng.randint(1, 254)}"
+        ok = True
+        for port in (1337, 1338):
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+                try:
+                    s.bind((host, port))
+                except OSError:
+                    ok = False
+                    break
+        if ok:
+            return host
+    raise RobotError("127.0.0.0/8", "no free loopback address with port 1337 found")
+
+
+def _loopback(host: str) -> str:
+    try:
+        ip = ipaddress.ip_address(host)
+    except ValueError:
+        raise RobotError(host, "the simulated robot takes a numeric loopback address") from None
+    if not ip.is_loopback:
+        raise RobotError(host, "the simulated robot listens on loopback addresses (127.x.y.z) only")
+    return host
+
+
+def serve(host: str, *, realtime: bool = False, timeout: float = 0.5, ready=None) -> None:
+    """Run the server on ``host`` until SIGTERM or SIGINT (the module docstring)."""
+    import numpy as np  # noqa: F401  (franky-sim imports it; fail here with a clear error)
+
+    try:
+        from franky_sim.franka_robot_server import FrankaRobotServer
+        from franky_sim.franka_server import NonBlockingReceiver
+        from franky_sim.mujoco_simulator import MujocoSimulator
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise RobotError(host, f"franky-sim is not installed ({exc}): pip install 'ftc_pin[franka]'")
+    _loopback(host)
+
+    class LoopbackServer(FrankaRobotServer):
+        """franky-sim's robot server, counting commands, its UDP socket on loopback."""
+
+        commands = 0
+
+        def _handle_udp_command(self, command_data: bytes) -> None:
+            self.commands += 1
+            super()._handle_udp_command(command_data)
+
+        def _setup_udp_connection(self, network_udp_port: int) -> None:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.bind((host, 0))
+            sock.setblocking(False)
+            self._FrankaServer__client_udp_port = network_udp_port
+            self._FrankaServer__udp_socket = sock
+            self._FrankaServer__udp_receiver = NonBlockingReceiver(sock)
+            self._FrankaServer__message_id = 0
+
+    running = True
+
+    def _stop(signum, frame):  # noqa: ARG001
+        nonlocal running
+        running = False
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    with MujocoSimulator(enable_visualization=False) as sim:
+        robot = sim.add_robot()
+        server = LoopbackServer(robot, [host])
+        server.init()
+        sim.start()
+        if ready is not None:
+            ready(host)
+        motion, sent = 0, 0  # the current motion, and the states sent during it
+        try:
+            while running:
+                start = time.perf_counter()
+                seen = server.commands
+                server.process_commands()
+                if server.current_motion_id != motion:
+                    motion, sent = server.current_motion_id, 0
+                if motion and sent and server.udp_connected:
+                    deadline = start + timeout
+                    while server.commands == seen and running and time.perf_counter() < deadline:
+                        time.sleep(2e-5)
+                        server.process_commands()
+                sim.step()
+                server.send_state()
+                sent += 1
+                if realtime or not server.current_motion_id:
+                    time.sleep(max(0.0, 1e-3 - (time.perf_counter() - start)))
+        finally:
+            server.cleanup()
+
+
+class FrankySim:
+    """A franky-sim server in a child process on a loopback address (a context manager).
+
+    Args:
+        host: the address (default: a free 127.x.y.z).
+        realtime: pace the simulation at 1 kHz of wall time.
+        timeout: lockstep's wait for a command [s] before stepping anyway.
+        startup: how long to wait for the server to be ready [s].
+
+    Attributes:
+        address: where to connect; process: the child process.
+    """
+
+    def __init__(
+        self,
+        host: str | None = None,
+        *,
+        realtime: bool = False,
+        timeout: float = 0.5,
+        startup: float = 60.0,
+    ) -> None:
+        self.address = _loopback(host) if host else free_loopback_address()
+        self.realtime, self.timeout, self.startup = realtime, float(timeout), float(startup)
+        self.process: subprocess.Popen | None = None
+
+    def start(self) -> FrankySim:
+        cmd = [sys.executable, "-m", "ftc_pin.backends.franky_sim", "--host", self.address,
+               "--timeout", str(self.timeout)]
+        if self.realtime:
+            cmd.append("--realtime")
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.process = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+        )
+        deadline = time.monotonic() + self.startup
+        lines: list[str] = []
+        assert self.process.stdout is not None
+        while time.monotonic() < deadline:
+            line = self.process.stdout.readline()
+            if not line:
+                break
+            lines.append(line.rstrip())
+            if line.startswith("READY"):
+                return self
+        self.stop()
+        raise RobotError(self.address, "the simulated robot did not start: " + " | ".join(lines[-5:]))
+
+    def stop(self) -> None:
+        """Terminate the server and wait for it (kill after 10 s)."""
+        p = self.process
+        if p is None:
+            return
+        if p.poll() is None:
+            p.terminate()
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(10)
+        if p.stdout is not None:
+            p.stdout.close()
+        self.process = None
+
+    def __enter__(self) -> FrankySim:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m ftc_pin.backends.franky_sim",
+        description="A simulated Franka (franky-sim, MuJoCo FR3) on a loopback address, in lockstep.",
+    )
+    parser.add_argument("--host", default=None, help="a 127.x.y.z address (default: a free one)")
+    parser.add_argument("--realtime", action="store_true", help="pace at 1 kHz of wall time")
+    parser.add_argument("--timeout", type=float, default=0.5,
+                        help="lockstep: step anyway after this many seconds without a command")
+    args = parser.parse_args(argv)
+    host = args.host or free_loopback_address()
+
+    def ready(h: str) -> None:
+        print(f"READY {h}", flush=True)
+
+    try:
+        serve(host, realtime=args.realtime, timeout=args.timeout, ready=ready)
+    except RobotError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+if __name__ == "__main__":
+    main()

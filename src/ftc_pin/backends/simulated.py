@@ -1,0 +1,290 @@
+"""The simulated robot: the plant, its engine, actuators, sensors and physical faults.
+
+Per period [t_k, t_k + dt), :meth:`SimulatedRobot.read` records the true state
+and returns what the sensors report (noise, quantisation, velocity estimate,
+sensor faults, delay; :mod:`ftc_pin.plant.sensors`), and
+:meth:`SimulatedRobot.write` turns the wire command into the applied torque
+(delay, command dropout, rate limit, lag, saturation, then the actuator faults;
+:mod:`ftc_pin.plant.actuators`) and integrates the *true* arm under it, the
+disturbance and the friction over the period (:mod:`ftc_pin.plant.engine`).
+
+A state that is not finite or runs away stops the run with
+:class:`~ftc_pin.exceptions.DivergenceError` (time, step, joint).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..disturbances import Disturbance
+from ..exceptions import DivergenceError, FaultError, FtcPinError, GainError
+from ..faults.actuator import ActuatorFault
+from ..faults.sensor import SensorFault
+from ..plant.actuators import ActuatorChain, Actuators
+from ..plant.engine import ENGINES, Engine, PinocchioEngine
+from ..plant.integrators import INTEGRATORS, Integrator
+from ..plant.sensors import SensorChain, Sensors
+from ..robot.model import Robot
+from .base import Measurement, RobotBackend
+
+__all__ = ["SimulatedRobot", "positive_number"]
+
+
+def _check_plant(robot: Robot, plant: Robot) -> None:
+    if not isinstance(plant, Robot):
+        raise GainError(
+            "plant", plant, "a Robot (the true arm), e.g. from ftc_pin.plant.make_plant"
+        )
+    if plant.joint_names != robot.joint_names:
+        only_model = [j for j in robot.joint_names if j not in plant.joint_names]
+        only_plant = [j for j in plant.joint_names if j not in robot.joint_names]
+        detail = (
+            f"only in the model: {only_model}; only in the plant: {only_plant}"
+            if only_model or only_plant
+            else "the same joints in another order"
+        )
+        raise FaultError(
+            f"the plant {plant.name!r} and the controller's model {robot.name!r} must have the "
+            f"same joints in the same order: {detail}"
+        )
+
+
+def _make_engine(
+    engine: str | Engine,
+    plant: Robot,
+    disturbance: Disturbance | None,
+    substeps: int,
+    integrator: Integrator,
+) -> Engine:
+    if isinstance(engine, Engine):
+        return engine
+    if engine == "pinocchio":
+        return PinocchioEngine(plant, disturbance, substeps, integrator)
+    if engine == "mujoco":
+        from ..plant.mujoco import MujocoEngine
+
+        return MujocoEngine(plant, disturbance, substeps, integrator)
+    raise GainError("engine", engine, f"one of {', '.join(ENGINES)} or an Engine")
+
+
+def positive_number(name: str, value: object, expected: str) -> float:
+    """``value`` as a finite float > 0, or a :class:`GainError` naming it."""
+    if isinstance(value, bool):
+        raise GainError(name, value, expected)
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise GainError(name, value, expected) from None
+    if not (math.isfinite(x) and x > 0):
+        raise GainError(name, value, expected)
+    return x
+
+
+class SimulatedRobot(RobotBackend):
+    """The true arm in simulation, behind the same seam as a robot.
+
+    Args:
+        robot: the arm as the controller knows it (joint names and order).
+        dt: control period [s]; steps: periods in the run (the last write is not integrated).
+        plant: the true arm (default ``robot``); same joints in the same order.
+        faults: physical faults: actuator faults (after the actuators' own
+            stages), command dropouts (before them), locked joints, sensor faults.
+        disturbance: tau_d(t, q, v), added to the applied torque.
+        q0, v0: initial true state (zeros by default).
+        integrator, substeps, engine: the plant engine's settings.
+        actuators, sensors: the drive and sensor stages (default: ideal).
+        max_velocity: ||v|| above which the run counts as diverged [rad/s].
+    """
+
+    kind = "simulated"
+    accepts_locks = True
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        steps: int,
+        *,
+        plant: Robot | None = None,
+        faults: Sequence[ActuatorFault | SensorFault] = (),
+        disturbance: Disturbance | None = None,
+        q0: np.ndarray | None = None,
+        v0: np.ndarray | None = None,
+        integrator: Integrator = "rk4",
+        substeps: int = 1,
+        engine: str | Engine = "pinocchio",
+        actuators: Actuators | None = None,
+        sensors: Sensors | None = None,
+        max_velocity: float | None = None,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
+        n = robot.nv
+        if integrator not in INTEGRATORS:
+            raise GainError("integrator", integrator, "'rk4' or 'semi_implicit_euler'")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise GainError("substeps", substeps, "an integer >= 1")
+        if disturbance is not None and not callable(disturbance):
+            raise FaultError(f"disturbance = {disturbance!r}: expected a Disturbance")
+        plant = robot if plant is None else plant
+        if plant is not robot:
+            _check_plant(robot, plant)
+        if actuators is not None and not isinstance(actuators, Actuators):
+            raise GainError("actuators", actuators, "an ftc_pin.plant.Actuators")
+        if sensors is not None and not isinstance(sensors, Sensors):
+            raise GainError("sensors", sensors, "an ftc_pin.plant.Sensors")
+        bound: list[tuple[ActuatorFault, int]] = []
+        sensed: list[tuple[SensorFault, int]] = []
+        for f in faults:
+            if not isinstance(f, (ActuatorFault, SensorFault)):
+                raise FaultError(f"faults must be ActuatorFault or SensorFault objects, got {f!r}")
+            try:
+                i = robot.joint_index(f.joint)
+            except FtcPinError as exc:
+                raise FaultError(f"fault {f!r}: {exc}") from None
+            (bound if isinstance(f, ActuatorFault) else sensed).append((f, i))  # type: ignore[arg-type]
+        self._bound = bound
+        self._lockers = [(f, i) for f, i in bound if type(f).locks is not ActuatorFault.locks]
+        self._holders = [(f, i) for f, i in bound if type(f).holds is not ActuatorFault.holds]
+        if max_velocity is None:
+            finite = robot.velocity_limit[np.isfinite(robot.velocity_limit)]
+            max_velocity = max(1000.0, 100.0 * float(finite.max())) if finite.size else 1000.0
+        vmax = positive_number("max_velocity", max_velocity, "a speed > 0 rad/s")
+        self._vmax2, self._qmax2 = vmax * vmax, 1e12
+        self._vmax = vmax
+
+        self._q0 = np.zeros(n) if q0 is None else robot.check_vector("q0", q0).copy()
+        self._v0 = np.zeros(n) if v0 is None else robot.check_vector("v0", v0).copy()
+        outside = plant.check_within_limits("q0", self._q0)
+        if outside:
+            warnings.warn(
+                "; ".join(outside) + ". The plant does not enforce joint position limits: "
+                "SimulationResult.limit_violation() reports how far a run goes past them",
+                UserWarning,
+                stacklevel=3,
+            )
+        self._chain_args = None
+        if actuators is not None and (not actuators.ideal or self._holders):
+            self._chain_args = (actuators, n, dt, plant.effort_limit)
+        elif self._holders:
+            self._chain_args = (Actuators(), n, dt, plant.effort_limit)
+        self._sensed = sensed
+        self._reads = (sensors is not None and not sensors.ideal) or bool(sensed)
+        #: whether read() returns the true state itself (ideal sensors, no sensor fault)
+        self.measures_truth = not self._reads
+        self._sensors = sensors
+        self.engine = _make_engine(engine, plant, disturbance, substeps, integrator)
+        if isinstance(self.engine, PinocchioEngine):
+            self.engine.check_step(self._q0, dt)
+        self.robot, self.plant, self.dt, self.steps = robot, plant, float(dt), int(steps)
+        self.actuators = actuators or Actuators()
+        self.sensors = sensors or Sensors()
+        self.faults = tuple(faults)
+        self.substeps, self.integrator = substeps, integrator
+        self.joint_names = robot.joint_names
+        self.name = f"simulated {plant.name}"
+        N1 = self.steps + 1
+        self._Q = np.empty((N1, n))
+        self._V = np.empty((N1, n))
+        self._TA = np.empty((N1, n))
+        self._FA = np.zeros((N1, n), dtype=bool)
+        self._SAT = np.zeros((N1, n), dtype=bool)
+        self._RATE = np.zeros((N1, n), dtype=bool)
+
+    def start(self) -> None:
+        """Back to q0, v0 and fresh drive and sensor states."""
+        self._q, self._v, self._k = self._q0, self._v0, 0
+        self._chain = None if self._chain_args is None else ActuatorChain(*self._chain_args)
+        self._reader = (
+            SensorChain(self._sensors or Sensors(), self._sensed, self.robot.nv, self.dt)
+            if self._reads
+            else None
+        )
+        self._FA[:] = False
+
+    def read(self) -> Measurement:
+        k, q, v = self._k, self._q, self._v
+        tk = k * self.dt
+        self._Q[k] = q
+        self._V[k] = v
+        if self._reader is not None:
+            q, v = self._reader.measure(tk, q, v)
+        return Measurement(k, tk, q, v)
+
+    def write(self, tau: np.ndarray, *, last: bool = False) -> None:
+        k = self._k
+        tk = k * self.dt
+        chain = self._chain
+        if chain is not None:
+            hold = None
+            if self._holders:
+                hold = np.zeros(self.robot.nv, dtype=bool)
+                for f, i in self._holders:
+                    if f.holds(tk):
+                        hold[i] = True
+                        self._FA[k, i] = True
+            tau_a = chain.step(tau, hold)
+            self._SAT[k] = chain.saturated
+            self._RATE[k] = chain.rate_limited
+        else:
+            tau_a = tau.copy()
+        for f, i in self._bound:
+            f.apply(tk, i, tau_a)
+            if f.active(tk):
+                self._FA[k, i] = True
+        self._TA[k] = tau_a
+        if last:
+            return
+        v = self._v
+        lock = None
+        if self._lockers:
+            mask = np.zeros(self.robot.nv, dtype=bool)
+            for f, i in self._lockers:
+                if f.locks(tk):
+                    mask[i] = True
+            if mask.any():
+                lock = mask
+                v = v.copy()
+                v[mask] = 0.0  # the joint is caught and held
+        q, v = self.engine.advance(tk, self._q, v, tau_a, self.dt, lock)
+        if not (v @ v < self._vmax2 and q @ q < self._qmax2):  # also False for NaN
+            names = self.joint_names
+            if not v @ v < self._vmax2:
+                raise DivergenceError.first(names, k + 1, tk + self.dt, "v", v, self._vmax)
+            raise DivergenceError.first(names, k + 1, tk + self.dt, "q", q, 1e6)
+        self._q, self._v, self._k = q, v, k + 1
+
+    def stop(self) -> None:
+        """The drive lets go: zero torque over the period that tripped (not integrated)."""
+        self._TA[self._k] = 0.0
+
+    def close(self) -> None:
+        self.engine.close()
+
+    def signals(self, rows: int) -> dict[str, np.ndarray]:
+        out = {
+            "q": self._Q,
+            "v": self._V,
+            "tau_applied": self._TA,
+            "fault_active": self._FA,
+            "saturated": self._SAT,
+            "rate_limited": self._RATE,
+        }
+        if rows < self.steps + 1:
+            out = {key: arr[:rows] for key, arr in out.items()}
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            **super().describe(),
+            "plant": self.plant.name,
+            "engine": self.engine.name,
+            "actuators": repr(self.actuators),
+            "sensors": repr(self.sensors),
+            "faults": [repr(f) for f in self.faults],
+        }

@@ -1,0 +1,399 @@
+"""The safety layer: the last stage before a command leaves, by the robot's own rules.
+
+The rules are libfranka's (``include/franka/rate_limiting.h``, ``src/rate_limiting.cpp``)
+and the arm's URDF:
+
+- **torque rate**: ``kMaxTorqueRate`` = 1000 N m/s per joint. libfranka's
+  ``limitRate`` clamps each joint's change to ``max_rate * dt`` from the last
+  command sent; its rate limiting is *off* by default, and the robot answers a
+  faster change with a ``controller_torque_discontinuity`` reflex that ends the
+  motion. ``torque_rate="limit"`` applies ``limitRate``; ``"stop"`` stops at the
+  first period past the limit (the robot's own reflex, caught one period early).
+  With ``"limit"``, a command that stays rate-limited for ``chatter_periods``
+  periods in a row is a chattering controller: the layer stops it;
+- **torque range**: the URDF effort limits (``"clip"`` or ``"stop"``);
+- **joint positions**: a stop ``position_margin`` [rad] inside the URDF limits;
+- **joint velocities**: a stop above ``velocity_fraction`` of the URDF limits;
+- **watchdog**: a stop when the robot's clock advances by more than
+  ``watchdog_periods`` periods between two readings (missed cycles);
+- **divergence**: a non-finite command or measurement stops at once;
+- **a detected fault**, when ``stop_on_fault`` is set and the loop has a monitor.
+
+The layer sees what leaves: the *wire* torque (on a Franka, the controller's
+torque minus the gravity the robot adds itself) and the *measured* state.
+
+``mode="enforce"`` acts (a robot's default); ``mode="record"`` only records what
+it would have done (:func:`ftc_pin.simulate`'s default, so that a run's torques
+are untouched): :meth:`SafetyLayer.audit` applies the same rules to a whole
+recorded run at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ..exceptions import GainError
+from ..robot.model import Robot
+
+__all__ = ["KMAX_TORQUE_RATE", "SafetyLayer", "SafetyLimits", "SafetyReport", "Trip"]
+
+#: libfranka's ``kMaxTorqueRate`` [N m/s], the same on every joint
+KMAX_TORQUE_RATE = 1000.0
+
+RateAction = Literal["limit", "stop", "off"]
+RangeAction = Literal["clip", "stop", "off"]
+Mode = Literal["enforce", "record"]
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """What the safety layer enforces (module docstring); every limit can be switched off.
+
+    Attributes:
+        mode: ``"enforce"`` (act) or ``"record"`` (only record what it would do).
+        max_torque_rate: [N m/s] per joint (one value or nv values).
+        torque_rate: ``"limit"`` (libfranka's ``limitRate``), ``"stop"`` or ``"off"``.
+        chatter_periods: with ``"limit"``, stop after this many rate-limited periods in a row.
+        torque: ``"clip"`` to the URDF effort limits, ``"stop"`` past them, or ``"off"``.
+        position_margin: stop this close to a URDF position limit [rad] (None: off).
+        velocity_fraction: stop above this fraction of a URDF velocity limit (None: off).
+        watchdog_periods: stop when more than this many periods pass between two
+            readings (None: off).
+        stop_on_fault: stop when the loop's monitor reports a fault.
+    """
+
+    mode: Mode = "enforce"
+    max_torque_rate: float | tuple[float, ...] = KMAX_TORQUE_RATE
+    torque_rate: RateAction = "limit"
+    chatter_periods: int = 50
+    torque: RangeAction = "clip"
+    position_margin: float | None = 0.01
+    velocity_fraction: float | None = 1.0
+    watchdog_periods: int | None = 5
+    stop_on_fault: bool = False
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("enforce", "record"):
+            raise GainError("SafetyLimits.mode", self.mode, "'enforce' or 'record'")
+        if self.torque_rate not in ("limit", "stop", "off"):
+            raise GainError("SafetyLimits.torque_rate", self.torque_rate, "'limit', 'stop' or 'off'")
+        if self.torque not in ("clip", "stop", "off"):
+            raise GainError("SafetyLimits.torque", self.torque, "'clip', 'stop' or 'off'")
+        rate = np.atleast_1d(np.asarray(self.max_torque_rate, dtype=float))
+        if not np.all(np.isfinite(rate) & (rate > 0)):
+            raise GainError("SafetyLimits.max_torque_rate", self.max_torque_rate, "rates > 0 N m/s")
+        _count("SafetyLimits.chatter_periods", self.chatter_periods)
+        if self.watchdog_periods is not None:
+            _count("SafetyLimits.watchdog_periods", self.watchdog_periods)
+        for name, x in (
+            ("position_margin", self.position_margin),
+            ("velocity_fraction", self.velocity_fraction),
+        ):
+            if x is not None and not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0):
+                raise GainError(f"SafetyLimits.{name}", x, "a finite number >= 0, or None")
+
+    @classmethod
+    def record_only(cls) -> SafetyLimits:
+        """The same rules, recording what they would do without acting."""
+        return cls(mode="record")
+
+
+def _count(name: str, x: object) -> None:
+    if isinstance(x, bool) or not isinstance(x, int) or x < 1:
+        raise GainError(name, x, "an integer >= 1")
+
+
+@dataclass(frozen=True)
+class Trip:
+    """One rule that tripped: when, where, why.
+
+    Attributes:
+        t: time [s] of the period that tripped; k: its index.
+        rule: ``"torque_rate"``, ``"chattering"``, ``"torque_range"``,
+            ``"position_limit"``, ``"velocity_limit"``, ``"watchdog"``,
+            ``"non_finite"``, ``"fault_detected"`` or ``"robot_reflex"``.
+        joint: the joint's name ("" when the rule is not about one joint).
+        value: the offending value; limit: the limit it passed.
+        detail: a sentence for people.
+    """
+
+    t: float
+    k: int
+    rule: str
+    joint: str
+    value: float
+    limit: float
+    detail: str = ""
+
+    def describe(self) -> str:
+        where = f" on {self.joint}" if self.joint else ""
+        return f"t = {self.t:.4f} s (period {self.k}): {self.rule}{where}: {self.detail}"
+
+
+@dataclass(frozen=True)
+class SafetyReport:
+    """What the safety layer did (or, in record mode, would have done) over a run.
+
+    Attributes:
+        mode: the layer's mode.
+        limits: the limits in force.
+        trips: the first trip of each rule, in time order (enforce mode: at most
+            one, the one that stopped the run; a robot's reflex is one too).
+        rate_limited: per period and joint, whether the rate limit bound (or would have).
+        clipped: per period and joint, whether the torque range clipped (or would have).
+        stopped: whether the run was stopped by a trip.
+    """
+
+    mode: str
+    limits: SafetyLimits
+    trips: tuple[Trip, ...] = ()
+    rate_limited: np.ndarray | None = field(default=None, repr=False)
+    clipped: np.ndarray | None = field(default=None, repr=False)
+    stopped: bool = False
+
+    @property
+    def ok(self) -> bool:
+        """No rule tripped."""
+        return not self.trips
+
+    def first(self) -> Trip | None:
+        return self.trips[0] if self.trips else None
+
+    def summary(self) -> str:
+        if not self.trips:
+            return f"safety ({self.mode}): no trip"
+        verb = "stopped" if self.stopped else "would have stopped"
+        lines = [f"safety ({self.mode}): {verb} at {self.trips[0].describe()}"]
+        lines += [f"  also {t.describe()}" for t in self.trips[1:]]
+        return "\n".join(lines)
+
+
+class SafetyLayer:
+    """The rules of :class:`SafetyLimits` for one arm at one control period.
+
+    Args:
+        robot: the arm (its URDF effort, position and velocity limits).
+        dt: control period [s].
+        limits: the limits (default: enforce everything, libfranka's rate).
+    """
+
+    def __init__(self, robot: Robot, dt: float, limits: SafetyLimits | None = None) -> None:
+        self.limits = SafetyLimits() if limits is None else limits
+        if not isinstance(self.limits, SafetyLimits):
+            raise GainError("safety", limits, "a SafetyLimits")
+        n = robot.nv
+        self.names = robot.joint_names
+        self.dt = float(dt)
+        lim = self.limits
+        self.max_step = np.broadcast_to(
+            np.asarray(lim.max_torque_rate, dtype=float) * self.dt, (n,)
+        ).copy()
+        self.effort = robot.effort_limit.copy()
+        m = lim.position_margin
+        self.lower = robot.lower_position_limit + (m if m is not None else -np.inf)
+        self.upper = robot.upper_position_limit - (m if m is not None else -np.inf)
+        f = lim.velocity_fraction
+        self.vmax = robot.velocity_limit * f if f is not None else np.full(n, np.inf)
+        self.vmax[~np.isfinite(self.vmax)] = np.inf
+        self.enforce = lim.mode == "enforce"
+        self.reset()
+
+    def reset(self, last: np.ndarray | None = None) -> None:
+        """Before a run; ``last``: the command the robot holds now (None: the first one)."""
+        self._last = None if last is None else np.array(last, dtype=float)
+        self._run = 0
+        self._t_prev: float | None = None
+        self.trip: Trip | None = None
+        self.trips: list[Trip] = []
+        self._rate_rows: list[tuple[int, np.ndarray]] = []
+        self._clip_rows: list[tuple[int, np.ndarray]] = []
+
+    # -------------------------------------------------------------- one period
+    def _stop(self, t: float, k: int, rule: str, i: int, value: float, limit: float, why: str):
+        joint = self.names[i] if i >= 0 else ""
+        trip = Trip(float(t), int(k), rule, joint, float(value), float(limit), why)
+        self.trips.append(trip)
+        if self.enforce and self.trip is None:
+            self.trip = trip
+
+    def check_state(self, k: int, t: float, q: np.ndarray, v: np.ndarray) -> bool:
+        """The measured state's rules at period ``k``; False when the layer stops here."""
+        if self._t_prev is not None and self.limits.watchdog_periods is not None:
+            gap = (t - self._t_prev) / self.dt
+            if gap > self.limits.watchdog_periods + 0.5:
+                self._stop(
+                    t, k, "watchdog", -1, gap, self.limits.watchdog_periods,
+                    f"{gap:.1f} periods since the last reading",
+                )
+        self._t_prev = t
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            self._stop(t, k, "non_finite", -1, math.nan, 0.0, "the measured state is not finite")
+        else:
+            out = np.flatnonzero((q < self.lower) | (q > self.upper))
+            if out.size:
+                i = int(out[0])
+                lim = self.lower[i] if q[i] < self.lower[i] else self.upper[i]
+                self._stop(
+                    t, k, "position_limit", i, q[i], lim,
+                    f"q = {q[i]:.4f} rad is past {lim:.4f} rad (margin included)",
+                )
+            fast = np.flatnonzero(np.abs(v) > self.vmax)
+            if fast.size:
+                i = int(fast[0])
+                self._stop(
+                    t, k, "velocity_limit", i, v[i], self.vmax[i],
+                    f"|v| = {abs(v[i]):.3f} rad/s > {self.vmax[i]:.3f} rad/s",
+                )
+        return self.trip is None
+
+    def filter(self, k: int, t: float, tau: np.ndarray) -> np.ndarray:
+        """The command that may leave at period ``k`` (a new array); sets :attr:`trip`."""
+        lim = self.limits
+        if not np.isfinite(tau).all():
+            i = int(np.flatnonzero(~np.isfinite(tau))[0])
+            self._stop(t, k, "non_finite", i, tau[i], 0.0, "the command is not finite")
+            return np.zeros_like(tau) if self._last is None else self._last.copy()
+        out = tau.copy()
+        if lim.torque != "off":
+            over = np.abs(out) > self.effort
+            if over.any():
+                self._clip_rows.append((k, over))
+                i = int(np.flatnonzero(over)[0])
+                if lim.torque == "stop":
+                    self._stop(
+                        t, k, "torque_range", i, out[i], self.effort[i],
+                        f"|tau| = {abs(out[i]):.3g} N m > {self.effort[i]:.3g} N m",
+                    )
+                if self.enforce:
+                    np.clip(out, -self.effort, self.effort, out=out)
+        if lim.torque_rate != "off":
+            last = out if self._last is None else self._last
+            step = out - last
+            bind = np.abs(step) > self.max_step * (1.0 + 1e-9)
+            if bind.any():
+                self._rate_rows.append((k, bind))
+                i = int(np.argmax(np.abs(step) / self.max_step))
+                rate = step[i] / self.dt
+                if lim.torque_rate == "stop":
+                    self._stop(
+                        t, k, "torque_rate", i, rate, self.max_step[i] / self.dt,
+                        f"{abs(rate):.3g} N m/s > {self.max_step[i] / self.dt:.3g} N m/s",
+                    )
+                else:
+                    self._run += 1
+                    if self._run >= lim.chatter_periods:
+                        self._stop(
+                            t, k, "chattering", i, rate, self.max_step[i] / self.dt,
+                            f"rate-limited for {self._run} periods in a row "
+                            f"(asked {abs(rate):.3g} N m/s)",
+                        )
+                        self._run = -(10**9)  # one chattering trip per run
+                    if self.enforce:
+                        out = last + np.clip(step, -self.max_step, self.max_step)
+            elif self._run > 0:
+                self._run = 0
+        self._last = out if self.enforce else tau.copy()
+        return out
+
+    def stop_for_fault(self, k: int, t: float, joint: int, detail: str) -> None:
+        """A monitor's detection (only with ``stop_on_fault``)."""
+        if self.limits.stop_on_fault:
+            self._stop(t, k, "fault_detected", joint, math.nan, math.nan, detail)
+
+    def report(self, n_rows: int, stopped: bool, extra: tuple[Trip, ...] = ()) -> SafetyReport:
+        """What happened over ``n_rows`` periods (an online run)."""
+        n = len(self.names)
+        rate = np.zeros((n_rows, n), dtype=bool)
+        clip = np.zeros((n_rows, n), dtype=bool)
+        for k, row in self._rate_rows:
+            if k < n_rows:
+                rate[k] = row
+        for k, row in self._clip_rows:
+            if k < n_rows:
+                clip[k] = row
+        trips = _first_of_each(self.trips + list(extra))
+        return SafetyReport(self.limits.mode, self.limits, trips, rate, clip, stopped)
+
+    # ---------------------------------------------------------- a whole run
+    def audit(
+        self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+    ) -> SafetyReport:
+        """The same rules over a recorded run (measured q, v and the wire torque), at once.
+
+        For a run whose commands the layer did not change (record mode), this
+        gives the trips that :meth:`filter` and :meth:`check_state` record
+        period by period (``tests/test_safety.py`` checks it).
+        """
+        lim = self.limits
+        trips: list[Trip] = []
+        N, n = tau.shape
+
+        def first(rule: str, mask: np.ndarray, values: np.ndarray, limit: np.ndarray, why):
+            rows = np.flatnonzero(mask.any(axis=1))
+            if rows.size:
+                k = int(rows[0])
+                i = int(np.flatnonzero(mask[k])[0])
+                L = np.broadcast_to(limit, values.shape)[k, i]
+                trips.append(Trip(float(t[k]), k, rule, self.names[i], float(values[k, i]),
+                                  float(L), why(values[k, i], L)))
+
+        if lim.watchdog_periods is not None and N > 1:
+            gap = np.diff(t) / self.dt
+            bad = np.flatnonzero(gap > lim.watchdog_periods + 0.5)
+            if bad.size:
+                k = int(bad[0]) + 1
+                trips.append(Trip(float(t[k]), k, "watchdog", "", float(gap[k - 1]),
+                                  float(lim.watchdog_periods),
+                                  f"{gap[k - 1]:.1f} periods since the last reading"))
+        first("position_limit", (q < self.lower) | (q > self.upper), q,
+              np.where(q < self.lower, self.lower, self.upper),
+              lambda x, L: f"q = {x:.4f} rad is past {L:.4f} rad (margin included)")
+        first("velocity_limit", np.abs(v) > self.vmax, v, self.vmax,
+              lambda x, L: f"|v| = {abs(x):.3f} rad/s > {L:.3f} rad/s")
+        clip = np.zeros((N, n), dtype=bool)
+        if lim.torque != "off":
+            clip = np.abs(tau) > self.effort
+            if lim.torque == "stop":
+                first("torque_range", clip, tau, self.effort,
+                      lambda x, L: f"|tau| = {abs(x):.3g} N m > {L:.3g} N m")
+        rate = np.zeros((N, n), dtype=bool)
+        if lim.torque_rate != "off" and N > 1:
+            step = np.zeros((N, n))
+            step[1:] = np.diff(tau, axis=0)
+            if self._last is not None:
+                step[0] = tau[0] - self._last
+            rate = np.abs(step) > self.max_step * (1.0 + 1e-9)
+            rates = step / self.dt
+            if lim.torque_rate == "stop":
+                first("torque_rate", rate, rates, self.max_step / self.dt,
+                      lambda x, L: f"{abs(x):.3g} N m/s > {L:.3g} N m/s")
+            else:
+                any_row = rate.any(axis=1)
+                k = _first_run(any_row, lim.chatter_periods)
+                if k >= 0:
+                    i = int(np.argmax(np.abs(step[k]) / self.max_step))
+                    trips.append(Trip(float(t[k]), k, "chattering", self.names[i],
+                                      float(rates[k, i]), float(self.max_step[i] / self.dt),
+                                      f"rate-limited for {lim.chatter_periods} periods in a row "
+                                      f"(asked {abs(rates[k, i]):.3g} N m/s)"))
+        return SafetyReport(lim.mode, lim, _first_of_each(trips), rate, clip, False)
+
+
+def _first_run(mask: np.ndarray, length: int) -> int:
+    """Index where ``mask`` has been True for ``length`` samples in a row (or -1)."""
+    if mask.size < length:
+        return -1
+    c = np.cumsum(np.concatenate(([0], mask.astype(np.int64))))
+    full = np.flatnonzero(c[length:] - c[:-length] == length)
+    return int(full[0]) + length - 1 if full.size else -1
+
+
+def _first_of_each(trips: list[Trip]) -> tuple[Trip, ...]:
+    seen: dict[str, Trip] = {}
+    for trip in sorted(trips, key=lambda x: (x.k, x.t)):
+        seen.setdefault(trip.rule, trip)
+    return tuple(sorted(seen.values(), key=lambda x: (x.k, x.t)))
