@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_pin import DivergenceError, DSMCGains
-from ftc_pin.analysis.plots import plot_errors, plot_torques, plot_tracking, pyplot
+from ftc_pin.plots import plot_errors, plot_torques, plot_tracking, pyplot
 from ftc_pin.studies.panda import panda_fault_scenario
 
 

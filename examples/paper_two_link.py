@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from ftc_pin import DSMCGains
-from ftc_pin.analysis.plots import plot_torques, plot_tracking, pyplot
+from ftc_pin.plots import plot_torques, plot_tracking, pyplot
 from ftc_pin.studies.paper.cases import PAPER_CASES, PAPER_FAULT_TIME, paper_scenario
 
 

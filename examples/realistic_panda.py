@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 from ftc_pin import ComputedTorquePD, LossOfEffectiveness, Step, load_robot, simulate
-from ftc_pin.control.active import ObserverCompensated
+from ftc_pin.active import ObserverCompensated
 from ftc_pin.plant import franka_like, payload_at
 from ftc_pin.references import MinimumJerkPath
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
@@ -61,7 +61,7 @@ def main() -> None:
             f"{100 * res.rate_limited.mean():.1f} % of samples; engine {res.backend['engine']}"
         )
     if args.plot:
-        from ftc_pin.analysis.plots import plot_errors, pyplot
+        from ftc_pin.plots import plot_errors, pyplot
 
         fig = plot_errors([res], labels=["PD + observer"], title="Panda, realistic plant")
         fig.savefig(args.plot)

@@ -78,7 +78,7 @@ def _row(args, res, err, wall):
 
 
 def _figures(res, out: Path) -> list[Path]:
-    from ftc_pin.analysis.plots import plot_errors, plot_torques, pyplot
+    from ftc_pin.plots import plot_errors, plot_torques, pyplot
 
     plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)

@@ -24,9 +24,9 @@ from ftc_pin import (
     load_robot,
     simulate,
 )
+from ftc_pin.active import ObserverCompensated
 from ftc_pin.analysis.feasibility import check_feasible, required_torque
 from ftc_pin.analysis.stats import bootstrap
-from ftc_pin.control.active import ObserverCompensated
 from ftc_pin.control.workspace import design, workspace_stats
 from ftc_pin.robot.data import example_robot_data_dir
 from ftc_pin.studies.benchmark.cases import cases

@@ -44,13 +44,13 @@ from ftc_pin import (  # noqa: E402
     load_robot,
     simulate,
 )
+from ftc_pin.plant.engine import PinocchioEngine  # noqa: E402
 from ftc_pin.plant.mujoco import (  # noqa: E402
     MujocoEngine,
     MujocoError,
     _joint_indices,
     mujoco_model,
 )
-from ftc_pin.plant.engine import PinocchioEngine  # noqa: E402
 
 DT = 1e-3  # s
 STEPS = 500  # 0.5 s

@@ -19,7 +19,8 @@ from ftc_pin import (
     Step,
     simulate,
 )
-from ftc_pin.analysis.plots import (
+from ftc_pin.cli import main
+from ftc_pin.plots import (
     _plt,
     plot_errors,
     plot_estimates,
@@ -27,7 +28,6 @@ from ftc_pin.analysis.plots import (
     plot_tracking,
     pyplot,
 )
-from ftc_pin.cli import main
 from ftc_pin.references import MinimumJerkPath
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
 

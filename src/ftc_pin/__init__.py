@@ -11,9 +11,16 @@ The package follows the data flow, one home per stage:
   sensor faults on the way back;
 - :mod:`ftc_pin.plant`: the true arm (payloads, perturbations), actuators, sensors, presets,
   MuJoCo;
-- :mod:`ftc_pin.sim`: the closed loop (:func:`simulate`), its integrators, the
-  :class:`SimulationResult`, and :class:`Scenario`, the one description of a run;
-- :mod:`ftc_pin.analysis`: metrics (pure functions of arrays), feasibility, statistics, figures;
+- :mod:`ftc_pin.backends`: what a loop drives: :class:`SimulatedRobot` (the plant) or
+  :class:`FrankaRobot` (a Franka through pylibfranka), behind :class:`RobotBackend`;
+- :mod:`ftc_pin.runtime`: the control loop's tick (reference, controller, command faults,
+  the safety layer, the recorder) and its timing;
+- :mod:`ftc_pin.sim`: :func:`simulate` (the loop on a simulated robot), the
+  :class:`SimulationResult`, its log on disk, and :class:`Scenario`, the one description
+  of a run; :func:`run` (:mod:`ftc_pin.experiment`) drives any backend;
+- :mod:`ftc_pin.active`: any controller with the momentum observer fed forward;
+- :mod:`ftc_pin.analysis`: metrics (pure functions of arrays), feasibility, statistics;
+  :mod:`ftc_pin.plots`: figures;
 - :mod:`ftc_pin.diagnosis`: the momentum observer, detection, isolation, estimation
   (:func:`diagnose` turns a result into a :class:`Diagnosis`);
 - :mod:`ftc_pin.viewer`: MeshCat replays;
@@ -25,7 +32,10 @@ classes :class:`Controller`, :class:`ActuatorFault`, :class:`Schedule`,
 :class:`Reference` and :class:`Disturbance`.
 """
 
-from .control.active import ObserverCompensated
+from .active import ObserverCompensated
+from .backends.base import Measurement, RobotBackend
+from .backends.franka import FrankaRobot
+from .backends.simulated import SimulatedRobot
 from .control.base import Controller
 from .control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
 from .control.dsmc import AdaptiveDSMC, DSMCOptions, FixedDSMC
@@ -44,9 +54,12 @@ from .exceptions import (
     GainError,
     JointNotFoundError,
     NonFiniteError,
+    ReflexError,
+    RobotError,
     UnsupportedJointError,
     UrdfError,
 )
+from .experiment import run
 from .faults.actuator import (
     ActuatorFault,
     BiasActuator,
@@ -59,6 +72,8 @@ from .faults.spec import make_fault
 from .references import MinimumJerk, MinimumJerkPath, Reference, Sinusoid
 from .robot.loading import load_robot
 from .robot.model import Robot
+from .runtime.safety import SafetyLimits
+from .sim.log import load_result, save_result
 from .sim.loop import simulate
 from .sim.result import SimulationResult
 from .sim.scenario import Scenario
@@ -111,9 +126,19 @@ __all__ = [
     "SuperTwistingSMC",
     "UnsupportedJointError",
     "UrdfError",
+    "FrankaRobot",
+    "Measurement",
+    "ReflexError",
+    "RobotBackend",
+    "RobotError",
+    "SafetyLimits",
+    "SimulatedRobot",
     "__version__",
     "load_robot",
+    "load_result",
     "diagnose",
     "make_fault",
+    "run",
+    "save_result",
     "simulate",
 ]

@@ -168,7 +168,6 @@ class DivergenceError(FtcPinError, RuntimeError):
             f"{quantity} of joint {joint!r} is {value:.6g} ({reason})"
         )
 
-
     @classmethod
     def first(cls, names, step: int, time: float, what: str, x, limit: float) -> DivergenceError:
         """The error naming the first entry of ``x`` that is not finite or reaches ``limit``."""

@@ -35,6 +35,7 @@ from .faults.actuator import ActuatorFault
 from .references import Reference
 from .runtime.loop import ControlLoop, Monitor, drive
 from .runtime.safety import SafetyLimits, Trip
+from .sim.log import save_result
 from .sim.loop import check_loop, result_from_record
 from .sim.result import SimulationResult
 
@@ -167,7 +168,7 @@ def run(
     )
     saved = None
     if log is not None:
-        saved = str(result.save(log))
+        saved = str(save_result(result, log))
     if rec.error is not None:
         trip = rec.safety.trips[-1] if rec.safety.trips else None
         if trip is not None and trip.rule == "robot_reflex":

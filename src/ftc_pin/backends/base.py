@@ -86,7 +86,7 @@ class RobotBackend(ABC):
     def stop(self) -> None:
         """End the motion safely now (after a trip or an error); idempotent."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 (optional: most backends hold nothing to release)
         """Release the connection or the engine (the runner calls it in every case)."""
 
     def signals(self, rows: int) -> dict[str, np.ndarray]:

@@ -245,6 +245,12 @@ class FrankaRobot(RobotBackend):
         """Clear a reflex (libfranka's automatic error recovery)."""
         self.connect().automatic_error_recovery()
 
+    def gravity_source(self) -> str:
+        """Whose gravity the wire command excludes, in words."""
+        if self.gravity == "robot":
+            return "robot (Robot.load_model(), Model.gravity(state))"
+        return f"model ({self.model.name}, Pinocchio at the measured q)"
+
     def describe(self) -> dict[str, Any]:
         import importlib.metadata as md
 
@@ -256,7 +262,7 @@ class FrankaRobot(RobotBackend):
             **super().describe(),
             "address": self.address,
             "robot_joints": list(self.robot_joints),
-            "gravity": f"{self.gravity} ({'Robot.load_model()' if self.gravity == 'robot' else self.model.name})",
+            "gravity": self.gravity_source(),
             "pylibfranka": client,
             "realtime": self.realtime,
         }

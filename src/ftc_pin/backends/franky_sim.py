@@ -41,19 +41,66 @@ from pathlib import Path
 
 from ..exceptions import RobotError
 
-__all__ = ["FRANKY_SIM_URDF", "FrankySim", "free_loopback_address", "main", "serve"]
+__all__ = [
+    "FrankySim",
+    "free_loopback_address",
+    "franky_sim_mjcf_joints",
+    "franky_sim_model",
+    "franky_sim_urdf",
+    "main",
+    "serve",
+]
 
 
-def _urdf_path() -> Path:
-    import franky_sim.urdf
-
+def franky_sim_urdf() -> Path:
+    """The URDF of the FR3 that franky-sim simulates (and serves over the protocol)."""
+    try:
+        import franky_sim.urdf
+    except ImportError as exc:  # pragma: no cover - depends on the extra
+        raise RobotError(
+            "-", f"franky-sim is not installed ({exc}): pip install 'ftc_pin[franka]'"
+        ) from None
     return Path(franky_sim.urdf.URDF_PATH)
 
 
-def __getattr__(name: str):
-    if name == "FRANKY_SIM_URDF":  # lazily: franky-sim is an optional dependency
-        return _urdf_path()
-    raise AttributeError(name)
+def franky_sim_mjcf_joints() -> dict[str, dict[str, float]]:
+    """The arm joints' rotor inertia, damping and friction loss in franky-sim's MJCF.
+
+    Keys are the URDF's joint names (``joint1`` ... ``joint7``); values
+    ``{"armature": kg m^2, "damping": N m s/rad, "frictionloss": N m}``, read
+    with MuJoCo from the ``fr3.xml`` that the simulated robot runs.
+    """
+    import mujoco
+
+    assets = franky_sim_urdf().parent
+    text = (assets / "fr3.xml").read_text()
+    text = text.replace('meshdir="assets"', f'meshdir="{assets / "meshes"}"')
+    m = mujoco.MjModel.from_xml_string(text)
+    out = {}
+    for i in range(1, 8):
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"fr3_joint{i}")
+        dof = m.jnt_dofadr[jid]
+        out[f"joint{i}"] = {
+            "armature": float(m.dof_armature[dof]),
+            "damping": float(m.dof_damping[dof]),
+            "frictionloss": float(m.dof_frictionloss[dof]),
+        }
+    return out
+
+
+def franky_sim_model(*, armature: bool = True):
+    """The controller's model of the simulated FR3: its URDF, and the MJCF's rotor inertia.
+
+    Pinocchio reads no rotor inertia from a URDF; the MJCF the simulation runs
+    carries 0.195 kg m^2 on joints 1-4 and 0.074 on joints 5-7, up to 700 times
+    the wrist links' own inertia. A model without it (``armature=False``)
+    mistakes the rotors for a disturbance. Friction stays the URDF's: the
+    MJCF's damping and friction loss are the mismatch a controller must bear.
+    """
+    from ..robot.loading import load_robot
+
+    arm = {k: v["armature"] for k, v in franky_sim_mjcf_joints().items()} if armature else None
+    return load_robot(str(franky_sim_urdf()), armature=arm)
 
 
 def free_loopback_address(rng: random.Random | None = None) -> str:
@@ -93,7 +140,9 @@ def serve(host: str, *, realtime: bool = False, timeout: float = 0.5, ready=None
         from franky_sim.franka_server import NonBlockingReceiver
         from franky_sim.mujoco_simulator import MujocoSimulator
     except ImportError as exc:  # pragma: no cover - depends on the extra
-        raise RobotError(host, f"franky-sim is not installed ({exc}): pip install 'ftc_pin[franka]'")
+        raise RobotError(
+            host, f"franky-sim is not installed ({exc}): pip install 'ftc_pin[franka]'"
+        ) from None
     _loopback(host)
 
     class LoopbackServer(FrankaRobotServer):
@@ -177,8 +226,15 @@ class FrankySim:
         self.process: subprocess.Popen | None = None
 
     def start(self) -> FrankySim:
-        cmd = [sys.executable, "-m", "ftc_pin.backends.franky_sim", "--host", self.address,
-               "--timeout", str(self.timeout)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "ftc_pin.backends.franky_sim",
+            "--host",
+            self.address,
+            "--timeout",
+            str(self.timeout),
+        ]
         if self.realtime:
             cmd.append("--realtime")
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -196,7 +252,9 @@ class FrankySim:
             if line.startswith("READY"):
                 return self
         self.stop()
-        raise RobotError(self.address, "the simulated robot did not start: " + " | ".join(lines[-5:]))
+        raise RobotError(
+            self.address, "the simulated robot did not start: " + " | ".join(lines[-5:])
+        )
 
     def stop(self) -> None:
         """Terminate the server and wait for it (kill after 10 s)."""
@@ -224,12 +282,16 @@ class FrankySim:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="python -m ftc_pin.backends.franky_sim",
-        description="A simulated Franka (franky-sim, MuJoCo FR3) on a loopback address, in lockstep.",
+        description="A simulated Franka (franky-sim, MuJoCo FR3) on loopback, in lockstep.",
     )
     parser.add_argument("--host", default=None, help="a 127.x.y.z address (default: a free one)")
     parser.add_argument("--realtime", action="store_true", help="pace at 1 kHz of wall time")
-    parser.add_argument("--timeout", type=float, default=0.5,
-                        help="lockstep: step anyway after this many seconds without a command")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=0.5,
+        help="lockstep: step anyway after this many seconds without a command",
+    )
     args = parser.parse_args(argv)
     host = args.host or free_loopback_address()
 

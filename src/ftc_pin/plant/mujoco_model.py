@@ -181,7 +181,8 @@ def mujoco_urdf(robot: Robot) -> str:
 def mujoco_model(robot: Robot) -> Any:
     """The plant as a ``mujoco.MjModel``, set up as :class:`MujocoEngine` uses it.
 
-    Fixed base; gravity ``(0, 0, -robot.gravity)`` [m/s^2]; armature, joint
+    Fixed base; gravity ``(0, 0, -robot.gravity)`` [m/s^2]; armature the
+    robot's own (``Robot.armature``, 0 unless loaded with one), joint
     damping, friction loss and stiffness 0; joint limits, actuator force
     limits, contacts, equality and all other constraints off; MuJoCo's
     automatic reset on a bad state off (a diverging run shows as NaN, which
@@ -209,6 +210,10 @@ def mujoco_model(robot: Robot) -> Any:
     model.opt.gravity[:] = (0.0, 0.0, -float(robot.gravity))
     model.opt.integrator = mj.mjtIntegrator.mjINT_RK4
     model.dof_armature[:] = 0.0
+    for jname, arm in zip(robot.joint_names, robot.armature):
+        if arm:  # the rotor inertia the controller's model carries (load_robot(armature=))
+            jid = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, jname)
+            model.dof_armature[model.jnt_dofadr[jid]] = arm
     model.dof_damping[:] = 0.0
     model.dof_frictionloss[:] = 0.0
     model.jnt_stiffness[:] = 0.0

@@ -151,6 +151,7 @@ def load_robot(
     gravity: float | None = None,
     package_dirs: Sequence[str | Path] = (),
     allow_outside_limits: bool = False,
+    armature: Mapping[str, float] | None = None,
 ) -> Robot:
     """Load a fixed-base arm from a URDF file or by name.
 
@@ -169,6 +170,10 @@ def load_robot(
             and the installed example-robot-data (see :mod:`ftc_pin.robot.meshes`).
         allow_outside_limits: lock a joint at a position outside its
             ``<limit lower upper>`` (with a warning) instead of refusing it.
+        armature: rotor inertia reflected through the gear [kg m^2], by joint
+            name (Pinocchio's ``model.armature``: added to the mass matrix's
+            diagonal by CRBA, RNEA and ABA). URDF has no field for it, and a
+            geared arm's rotors can outweigh its wrist links many times over.
 
     Returns:
         A :class:`Robot`.
@@ -229,6 +234,7 @@ def load_robot(
                 path, "locked_joints locks every movable joint; nothing would be left to control"
             )
         model = pin.buildReducedModel(model, ids, q_ref)
+    arm = _set_armature(model, armature, path)
     robot = Robot(
         model,
         name=name or summary.robot_name,
@@ -250,9 +256,32 @@ def load_robot(
             g,
             tuple(str(Path(p).resolve()) for p in user_pkg),
             allow_outside_limits,
+            arm,
         ),
     )
     return robot
+
+
+def _set_armature(model, armature: Mapping[str, float] | None, path: Path) -> dict[str, float]:
+    if armature is None:
+        return {}
+    if not isinstance(armature, Mapping):
+        raise ArgumentError("armature", armature, "a mapping {joint name: rotor inertia [kg m^2]}")
+    names = [model.names[j] for j in range(1, model.njoints)]
+    out = {}
+    for jname, value in armature.items():
+        if jname not in names:
+            raise JointNotFoundError(jname, names, f"armature of {path}")
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"armature[{jname!r}]", value, "a number >= 0 kg m^2") from None
+        if not (np.isfinite(x) and x >= 0):
+            raise ArgumentError(f"armature[{jname!r}]", value, "a number >= 0 kg m^2")
+        joint = model.joints[model.getJointId(jname)]
+        model.armature[joint.idx_v : joint.idx_v + joint.nv] = x
+        out[jname] = x
+    return out
 
 
 def _check_lock_limits(
@@ -370,6 +399,7 @@ def _reload(
     gravity: float | None,
     pkg: tuple[str, ...],
     allow_outside_limits: bool = False,
+    armature: dict[str, float] | None = None,
 ):
     return load_robot(
         source,
@@ -377,4 +407,5 @@ def _reload(
         gravity=gravity,
         package_dirs=pkg,
         allow_outside_limits=allow_outside_limits,
+        armature=armature or None,
     )

@@ -71,6 +71,7 @@ class Robot:
             ``<dynamics damping>`` (0 when absent).
         coulomb_friction: Coulomb friction per joint [N m], from
             ``<dynamics friction>`` (0 when absent).
+        armature: rotor inertia per joint [kg m^2] (``load_robot(armature=)``; 0 by default).
         gravity: magnitude of gravity along -z [m/s^2].
     """
 
@@ -125,6 +126,7 @@ class Robot:
         self.velocity_limit = np.array(model.velocityLimit, dtype=float).copy()
         self.velocity_limit[self.velocity_limit <= 0.0] = np.inf
         self.damping = np.array(model.damping, dtype=float).copy()
+        self.armature = np.array(model.armature, dtype=float).copy()
         self.coulomb_friction = np.array(model.friction, dtype=float).copy()
         self.has_friction = bool(np.any(self.damping) or np.any(self.coulomb_friction))
         self.gravity = float(-model.gravity.linear[2])

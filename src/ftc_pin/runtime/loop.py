@@ -113,7 +113,8 @@ class ControlLoop:
             np.ascontiguousarray(np.broadcast_to(x, (N1, n))) for x in reference.sample(t)
         )
         if not (
-            np.isfinite(self._QR).all() and np.isfinite(self._VR).all()
+            np.isfinite(self._QR).all()
+            and np.isfinite(self._VR).all()
             and np.isfinite(self._AR).all()
         ):
             raise FaultError("the reference is not finite over the run")
@@ -155,7 +156,9 @@ class ControlLoop:
             ctrl.state_vector(self._CS[k])
         tau = ctrl.update(m.q, m.v, self._QR[k], self._VR[k], self._AR[k])
         if not (isinstance(tau, np.ndarray) and tau.shape == (self.n,)):
-            raise DimensionError(f"the torque returned by {self._label}.update", np.shape(tau), (self.n,))
+            raise DimensionError(
+                f"the torque returned by {self._label}.update", np.shape(tau), (self.n,)
+            )
         if not tau @ tau < 1e24:  # also False for NaN
             raise DivergenceError.first(self.robot.joint_names, k, self.t[k], "tau_cmd", tau, 1e12)
         self._TC[k] = tau

@@ -80,7 +80,9 @@ class SafetyLimits:
         if self.mode not in ("enforce", "record"):
             raise GainError("SafetyLimits.mode", self.mode, "'enforce' or 'record'")
         if self.torque_rate not in ("limit", "stop", "off"):
-            raise GainError("SafetyLimits.torque_rate", self.torque_rate, "'limit', 'stop' or 'off'")
+            raise GainError(
+                "SafetyLimits.torque_rate", self.torque_rate, "'limit', 'stop' or 'off'"
+            )
         if self.torque not in ("clip", "stop", "off"):
             raise GainError("SafetyLimits.torque", self.torque, "'clip', 'stop' or 'off'")
         rate = np.atleast_1d(np.asarray(self.max_torque_rate, dtype=float))
@@ -226,7 +228,12 @@ class SafetyLayer:
             gap = (t - self._t_prev) / self.dt
             if gap > self.limits.watchdog_periods + 0.5:
                 self._stop(
-                    t, k, "watchdog", -1, gap, self.limits.watchdog_periods,
+                    t,
+                    k,
+                    "watchdog",
+                    -1,
+                    gap,
+                    self.limits.watchdog_periods,
                     f"{gap:.1f} periods since the last reading",
                 )
         self._t_prev = t
@@ -238,14 +245,24 @@ class SafetyLayer:
                 i = int(out[0])
                 lim = self.lower[i] if q[i] < self.lower[i] else self.upper[i]
                 self._stop(
-                    t, k, "position_limit", i, q[i], lim,
+                    t,
+                    k,
+                    "position_limit",
+                    i,
+                    q[i],
+                    lim,
                     f"q = {q[i]:.4f} rad is past {lim:.4f} rad (margin included)",
                 )
             fast = np.flatnonzero(np.abs(v) > self.vmax)
             if fast.size:
                 i = int(fast[0])
                 self._stop(
-                    t, k, "velocity_limit", i, v[i], self.vmax[i],
+                    t,
+                    k,
+                    "velocity_limit",
+                    i,
+                    v[i],
+                    self.vmax[i],
                     f"|v| = {abs(v[i]):.3f} rad/s > {self.vmax[i]:.3f} rad/s",
                 )
         return self.trip is None
@@ -265,7 +282,12 @@ class SafetyLayer:
                 i = int(np.flatnonzero(over)[0])
                 if lim.torque == "stop":
                     self._stop(
-                        t, k, "torque_range", i, out[i], self.effort[i],
+                        t,
+                        k,
+                        "torque_range",
+                        i,
+                        out[i],
+                        self.effort[i],
                         f"|tau| = {abs(out[i]):.3g} N m > {self.effort[i]:.3g} N m",
                     )
                 if self.enforce:
@@ -280,14 +302,24 @@ class SafetyLayer:
                 rate = step[i] / self.dt
                 if lim.torque_rate == "stop":
                     self._stop(
-                        t, k, "torque_rate", i, rate, self.max_step[i] / self.dt,
+                        t,
+                        k,
+                        "torque_rate",
+                        i,
+                        rate,
+                        self.max_step[i] / self.dt,
                         f"{abs(rate):.3g} N m/s > {self.max_step[i] / self.dt:.3g} N m/s",
                     )
                 else:
                     self._run += 1
                     if self._run >= lim.chatter_periods:
                         self._stop(
-                            t, k, "chattering", i, rate, self.max_step[i] / self.dt,
+                            t,
+                            k,
+                            "chattering",
+                            i,
+                            rate,
+                            self.max_step[i] / self.dt,
                             f"rate-limited for {self._run} periods in a row "
                             f"(asked {abs(rate):.3g} N m/s)",
                         )
@@ -319,9 +351,7 @@ class SafetyLayer:
         return SafetyReport(self.limits.mode, self.limits, trips, rate, clip, stopped)
 
     # ---------------------------------------------------------- a whole run
-    def audit(
-        self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray
-    ) -> SafetyReport:
+    def audit(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> SafetyReport:
         """The same rules over a recorded run (measured q, v and the wire torque), at once.
 
         For a run whose commands the layer did not change (record mode), this
@@ -338,28 +368,59 @@ class SafetyLayer:
                 k = int(rows[0])
                 i = int(np.flatnonzero(mask[k])[0])
                 L = np.broadcast_to(limit, values.shape)[k, i]
-                trips.append(Trip(float(t[k]), k, rule, self.names[i], float(values[k, i]),
-                                  float(L), why(values[k, i], L)))
+                trips.append(
+                    Trip(
+                        float(t[k]),
+                        k,
+                        rule,
+                        self.names[i],
+                        float(values[k, i]),
+                        float(L),
+                        why(values[k, i], L),
+                    )
+                )
 
         if lim.watchdog_periods is not None and N > 1:
             gap = np.diff(t) / self.dt
             bad = np.flatnonzero(gap > lim.watchdog_periods + 0.5)
             if bad.size:
                 k = int(bad[0]) + 1
-                trips.append(Trip(float(t[k]), k, "watchdog", "", float(gap[k - 1]),
-                                  float(lim.watchdog_periods),
-                                  f"{gap[k - 1]:.1f} periods since the last reading"))
-        first("position_limit", (q < self.lower) | (q > self.upper), q,
-              np.where(q < self.lower, self.lower, self.upper),
-              lambda x, L: f"q = {x:.4f} rad is past {L:.4f} rad (margin included)")
-        first("velocity_limit", np.abs(v) > self.vmax, v, self.vmax,
-              lambda x, L: f"|v| = {abs(x):.3f} rad/s > {L:.3f} rad/s")
+                trips.append(
+                    Trip(
+                        float(t[k]),
+                        k,
+                        "watchdog",
+                        "",
+                        float(gap[k - 1]),
+                        float(lim.watchdog_periods),
+                        f"{gap[k - 1]:.1f} periods since the last reading",
+                    )
+                )
+        first(
+            "position_limit",
+            (q < self.lower) | (q > self.upper),
+            q,
+            np.where(q < self.lower, self.lower, self.upper),
+            lambda x, L: f"q = {x:.4f} rad is past {L:.4f} rad (margin included)",
+        )
+        first(
+            "velocity_limit",
+            np.abs(v) > self.vmax,
+            v,
+            self.vmax,
+            lambda x, L: f"|v| = {abs(x):.3f} rad/s > {L:.3f} rad/s",
+        )
         clip = np.zeros((N, n), dtype=bool)
         if lim.torque != "off":
             clip = np.abs(tau) > self.effort
             if lim.torque == "stop":
-                first("torque_range", clip, tau, self.effort,
-                      lambda x, L: f"|tau| = {abs(x):.3g} N m > {L:.3g} N m")
+                first(
+                    "torque_range",
+                    clip,
+                    tau,
+                    self.effort,
+                    lambda x, L: f"|tau| = {abs(x):.3g} N m > {L:.3g} N m",
+                )
         rate = np.zeros((N, n), dtype=bool)
         if lim.torque_rate != "off" and N > 1:
             step = np.zeros((N, n))
@@ -369,17 +430,30 @@ class SafetyLayer:
             rate = np.abs(step) > self.max_step * (1.0 + 1e-9)
             rates = step / self.dt
             if lim.torque_rate == "stop":
-                first("torque_rate", rate, rates, self.max_step / self.dt,
-                      lambda x, L: f"{abs(x):.3g} N m/s > {L:.3g} N m/s")
+                first(
+                    "torque_rate",
+                    rate,
+                    rates,
+                    self.max_step / self.dt,
+                    lambda x, L: f"{abs(x):.3g} N m/s > {L:.3g} N m/s",
+                )
             else:
                 any_row = rate.any(axis=1)
                 k = _first_run(any_row, lim.chatter_periods)
                 if k >= 0:
                     i = int(np.argmax(np.abs(step[k]) / self.max_step))
-                    trips.append(Trip(float(t[k]), k, "chattering", self.names[i],
-                                      float(rates[k, i]), float(self.max_step[i] / self.dt),
-                                      f"rate-limited for {lim.chatter_periods} periods in a row "
-                                      f"(asked {abs(rates[k, i]):.3g} N m/s)"))
+                    trips.append(
+                        Trip(
+                            float(t[k]),
+                            k,
+                            "chattering",
+                            self.names[i],
+                            float(rates[k, i]),
+                            float(self.max_step[i] / self.dt),
+                            f"rate-limited for {lim.chatter_periods} periods in a row "
+                            f"(asked {abs(rates[k, i]):.3g} N m/s)",
+                        )
+                    )
         return SafetyReport(lim.mode, lim, _first_of_each(trips), rate, clip, False)
 
 

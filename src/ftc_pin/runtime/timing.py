@@ -31,11 +31,14 @@ class TickTiming:
         """p50, p99, p99.9 and max [s] of ``"tick"`` or ``"cycle"``."""
         x = self.tick if which == "tick" else self.cycle[1:]
         if x.size == 0:
-            return {"p50": float("nan"), "p99": float("nan"), "p99.9": float("nan"),
-                    "max": float("nan")}
+            return {
+                "p50": float("nan"),
+                "p99": float("nan"),
+                "p99.9": float("nan"),
+                "max": float("nan"),
+            }
         p50, p99, p999 = np.percentile(x, [50, 99, 99.9])
-        return {"p50": float(p50), "p99": float(p99), "p99.9": float(p999),
-                "max": float(x.max())}
+        return {"p50": float(p50), "p99": float(p99), "p99.9": float(p999), "max": float(x.max())}
 
     def misses(self) -> int:
         """Ticks that took longer than the period (the deadline)."""

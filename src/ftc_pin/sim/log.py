@@ -48,7 +48,9 @@ def _pa():
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError as exc:  # pragma: no cover - depends on the extra
-        raise LogError(f"saving a run needs pyarrow ({exc}): pip install 'ftc_pin[franka]'") from None
+        raise LogError(
+            f"saving a run needs pyarrow ({exc}): pip install 'ftc_pin[franka]'"
+        ) from None
     return pa, pq
 
 
@@ -60,7 +62,11 @@ def _fault_classes() -> dict[str, type]:
     for mod in (actuator, schedules, sensor):
         for name in dir(mod):
             obj = getattr(mod, name)
-            if isinstance(obj, type) and dataclasses.is_dataclass(obj) and obj.__module__ == mod.__name__:
+            if (
+                isinstance(obj, type)
+                and dataclasses.is_dataclass(obj)
+                and obj.__module__ == mod.__name__
+            ):
                 out[name] = obj
     return out
 
@@ -272,7 +278,10 @@ def load_result(path: str | Path, robot: Robot | None = None) -> SimulationResul
     timing = None
     if meta["timing"] is not None and "timing/tick" in cols:
         timing = TickTiming(
-            cols["timing/tick"], cols["timing/cycle"], meta["timing"]["deadline"], meta["timing"]["gc"]
+            cols["timing/tick"],
+            cols["timing/cycle"],
+            meta["timing"]["deadline"],
+            meta["timing"]["gc"],
         )
     ref = Tabulated(t, sig["q_ref"], sig["v_ref"], sig["a_ref"], meta["period"])
     if sig["q"] is None or sig["tau_cmd"] is None:

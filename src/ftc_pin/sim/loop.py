@@ -49,8 +49,9 @@ from .result import SimulationResult
 __all__ = ["check_loop", "result_from_record", "simulate"]
 
 
-def check_loop(robot: Robot, controller: Controller, reference: Reference, dt: float,
-               duration: float) -> tuple[float, int]:
+def check_loop(
+    robot: Robot, controller: Controller, reference: Reference, dt: float, duration: float
+) -> tuple[float, int]:
     """The loop's own inputs, checked once at the edge: (dt, steps)."""
     if not isinstance(robot, Robot):
         raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")

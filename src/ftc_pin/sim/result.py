@@ -2,7 +2,7 @@
 
 :func:`ftc_pin.simulate` returns a :class:`SimulationResult`. Metrics are
 methods here (pure array definitions in :mod:`ftc_pin.analysis.metrics`);
-plots take a result (:mod:`ftc_pin.analysis.plots`). Every metric is computed
+plots take a result (:mod:`ftc_pin.plots`). Every metric is computed
 on the true state of the plant.
 """
 
@@ -104,12 +104,6 @@ class SimulationResult:
     def stopped(self) -> bool:
         """Whether the run ended before its planned duration (a safety trip or a reflex)."""
         return bool(self.safety is not None and self.safety.stopped)
-
-    def save(self, path) -> object:
-        """Write the run to a Parquet file (:func:`ftc_pin.sim.log.save_result`)."""
-        from .log import save_result
-
-        return save_result(self, path)
 
     # ------------------------------------------------------------ conveniences
     @property

@@ -13,11 +13,11 @@ from ..exceptions import GainError
 from ..faults.actuator import ActuatorFault
 from ..faults.sensor import SensorFault
 from ..plant.actuators import Actuators
+from ..plant.integrators import Integrator
 from ..plant.presets import PlantPreset
 from ..plant.sensors import Sensors
 from ..references import Reference
 from ..robot.model import Robot
-from ..plant.integrators import Integrator
 from .loop import simulate
 from .result import SimulationResult
 

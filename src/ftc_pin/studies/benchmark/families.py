@@ -2,7 +2,7 @@
 
 The ``+ observer`` families are the active fault-tolerant versions: the same
 law with the momentum observer's residual fed forward
-(:class:`~ftc_pin.control.active.ObserverCompensated`), its bandwidth K_O one
+(:class:`~ftc_pin.active.ObserverCompensated`), its bandwidth K_O one
 more tuned parameter.
 
 Every family starts from the same derivation (:func:`ftc_pin.control.workspace.design`)
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...control.active import ObserverCompensated
+from ...active import ObserverCompensated
 from ...control.base import Controller
 from ...control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
 from ...control.dsmc import AdaptiveDSMC

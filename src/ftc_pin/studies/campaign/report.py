@@ -78,7 +78,7 @@ def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
 def _plots(df, out: Path) -> list[Path]:
     import numpy as np
 
-    from ...analysis.plots import _STYLE, pyplot
+    from ...plots import _STYLE, pyplot
 
     plt = pyplot()
     files = []

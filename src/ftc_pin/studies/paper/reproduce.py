@@ -384,7 +384,7 @@ def reproduce(
 
 def write_figures(rep: Reproduction, out: Path) -> list[Path]:
     """Figures 1-8 of the paper (tracking, torque per case), estimates and errors."""
-    from ...analysis.plots import _plt, plot_errors, plot_estimates, plot_torques, plot_tracking
+    from ...plots import _plt, plot_errors, plot_estimates, plot_torques, plot_tracking
 
     plt = _plt()
     files = []

@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..diagnosis.observer import MomentumObserver
-from ..exceptions import GainError
-from ..plant.actuators import Actuators
-from .base import Controller
+from .control.base import Controller
+from .diagnosis.observer import MomentumObserver
+from .exceptions import GainError
+from .plant.actuators import Actuators
 
 __all__ = ["ObserverCompensated"]
 

@@ -16,7 +16,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from ..sim.result import SimulationResult
+    from .sim.result import SimulationResult
 
 __all__ = [
     "DPI",
@@ -141,7 +141,7 @@ def plot_torques(
     The raw torque (which chatters under sgn switching) is drawn thin and
     translucent; a moving average over ``smoothing`` seconds on top.
     """
-    from .metrics import moving_average as _moving_average
+    from .analysis.metrics import moving_average as _moving_average
 
     plt = pyplot()
     runs = [results] if not isinstance(results, Sequence) else list(results)
