@@ -131,6 +131,7 @@ class ControlLoop:
         self._QM = np.empty((N1, n))
         self._VM = np.empty((N1, n))
         self._TJ = np.full((N1, n), np.nan)
+        self._TR = np.zeros((N1, n))
         self._CS = np.empty((N1, self._width))
         self._TICK = np.zeros(N1)
         self._wire_is_cmd = not (self.injection or self._online)
@@ -171,6 +172,7 @@ class ControlLoop:
         if self.injection:
             tau = self.injection.apply(self.t[k], tau, self._FA[k])
         if m.tau_robot is not None:
+            self._TR[k] = m.tau_robot
             tau = tau - m.tau_robot
             self._offset = True
         if self._online:
@@ -208,6 +210,8 @@ class ControlLoop:
         }
         if not (self._wire_is_cmd and not self._offset):
             arrays["tau_sent"] = wire[:rows]
+        if self._offset:
+            arrays["tau_robot"] = self._TR[:rows]
         if self._record_measured:
             arrays["q_meas"], arrays["v_meas"] = self._QM[:rows], self._VM[:rows]
             if self._has_tau_J:

@@ -109,10 +109,12 @@ def result_from_record(
     if "fault_active" in b:
         fa = fa | b["fault_active"] if fa.any() else b["fault_active"]
     applied = b.get("tau_applied")
-    if applied is None:
+    if applied is None:  # a robot: what it was asked to apply, its own gravity included
         applied = a.get("tau_sent", tau_cmd)
+        if "tau_robot" in a:
+            applied = applied + a["tau_robot"]
     QR, VR, AR = a["q_ref"], a["v_ref"], a["a_ref"]
-    extras = {k: a[k] for k in ("tau_sent", "tau_J", "robot_time") if k in a}
+    extras = {k: a[k] for k in ("tau_sent", "tau_robot", "tau_J", "robot_time") if k in a}
     extras.update({k: val for k, val in b.items() if k not in _BACKEND_FIELDS})
     arrays = [t, q, v, qm, vm, QR, VR, AR, tau_cmd, applied, fa, *extras.values()]
     sat, rate = b.get("saturated"), b.get("rate_limited")

@@ -64,7 +64,8 @@ class SimulationResult:
             (:class:`~ftc_pin.runtime.safety.SafetyReport`).
         timing: the tick's per-period timing (:class:`~ftc_pin.runtime.timing.TickTiming`).
         extras: further signals by name, one row per sample: ``"tau_sent"``
-            (the wire command, when it differs from ``tau_cmd``), ``"tau_J"``
+            (the wire command, when it differs from ``tau_cmd``), ``"tau_robot"``
+            (what a robot adds to it itself: a Franka's gravity), ``"tau_J"``
             (a robot's measured joint torques), ``"robot_time"`` (a robot's clock).
         meta: plain data about the run (source, controller, gains, faults,
             model, software versions); saved with a log.
