@@ -16,7 +16,6 @@ pytest.importorskip("pylibfranka")
 pytest.importorskip("franky_sim")
 
 from ftc_pin import (  # noqa: E402
-    AdaptiveDSMC,
     ComputedTorquePD,
     Controller,
     FaultError,
@@ -64,20 +63,25 @@ def reference(robot):
     return MinimumJerkPath([q0, q0 + STROKE, q0], 1.0)
 
 
-def _dsmc_observer(fr3):
-    return ObserverCompensated(AdaptiveDSMC.for_robot(fr3, dt=DT, law="per_joint"), 30.0)
+def _pd_observer(fr3):
+    """CTC-PD with the momentum observer fed forward: on this robot it trips no rule.
+
+    (The per-joint DSMC with the observer asks for more than 1000 N m/s in a third
+    of the periods here and is stopped for chattering: docs/robot.md.)
+    """
+    return ObserverCompensated(ComputedTorquePD.for_robot(fr3, DT), 30.0)
 
 
 @pytest.fixture(scope="module")
 def healthy(robot, fr3, reference):
-    return run(robot, _dsmc_observer(fr3), reference, duration=3.0)
+    return run(robot, _pd_observer(fr3), reference, duration=3.0)
 
 
 @pytest.fixture(scope="module")
 def faulted(robot, fr3, reference, tmp_path_factory):
     log = tmp_path_factory.mktemp("runs") / "loss.parquet"
     fault = LossOfEffectiveness("joint4", schedule=Step(1.0), factor=0.5)
-    res = run(robot, _dsmc_observer(fr3), reference, duration=3.0, faults=[fault], log=log)
+    res = run(robot, _pd_observer(fr3), reference, duration=3.0, faults=[fault], log=log)
     return res, log
 
 
@@ -104,9 +108,7 @@ def test_the_loop_tracks_the_reference_on_the_robot(healthy, fr3):
     assert res.timing is not None and res.timing.tick.size == 3001
 
 
-def test_an_injected_loss_is_detected_and_isolated_on_the_measured_signals(
-    healthy, faulted, fr3
-):
+def test_an_injected_loss_is_detected_and_isolated_on_the_measured_signals(healthy, faulted, fr3):
     res, _ = faulted
     assert not res.stopped
     np.testing.assert_array_equal(res.fault_active[999, 3], False)
@@ -146,7 +148,8 @@ def test_a_chattering_controller_is_stopped_by_the_safety_layer(robot, fr3, refe
     res = run(robot, Chattering(fr3, DT), reference, duration=1.0)
     trip = res.safety.first()
     assert res.stopped and trip.rule == "chattering" and trip.joint == "joint1"
-    assert trip.k == SafetyLimits().chatter_periods - 1  # the 50th period in a row
+    lim = SafetyLimits()
+    assert trip.k == lim.chatter_periods * lim.chatter_fraction - 1  # 25 limited periods of 50
     assert len(res.t) == trip.k + 1
     # the rate limit held every sent change to 1000 N m/s x 1 ms
     sent = res.extras["tau_sent"]

@@ -125,12 +125,13 @@ def run(
     _warm_up(controller, reference)
     address = getattr(backend, "address", backend.name)
 
+    reflexes: list[str] = []
+
     def reflex(exc: BaseException, rows: int) -> tuple[Trip, ...]:
-        names: tuple[str, ...] = ()
         last_errors = getattr(backend, "last_errors", None)
         if callable(last_errors):
-            names = last_errors()
-        detail = ", ".join(names) or str(exc).splitlines()[0][:200]
+            reflexes.extend(last_errors())
+        detail = ", ".join(reflexes) or str(exc).splitlines()[0][:200]
         k = max(rows - 1, 0)
         return (Trip(k * dt, k, "robot_reflex", "", float("nan"), float("nan"), detail),)
 
@@ -173,7 +174,7 @@ def run(
         trip = rec.safety.trips[-1] if rec.safety.trips else None
         if trip is not None and trip.rule == "robot_reflex":
             raise ReflexError(
-                address, trip.t, trip.k, tuple(trip.detail.split(", ")), str(rec.error)[:300], saved
+                address, trip.t, trip.k, tuple(reflexes), str(rec.error)[:300], saved
             ) from rec.error
         raise RobotError(address, str(rec.error)) from rec.error
     return result

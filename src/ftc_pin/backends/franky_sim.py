@@ -30,16 +30,14 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
-import os
-import random
 import signal
 import socket
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 from ..exceptions import RobotError
+from ._process import ServerProcess, free_loopback_address
 
 __all__ = [
     "FrankySim",
@@ -101,24 +99,6 @@ def franky_sim_model(*, armature: bool = True):
 
     arm = {k: v["armature"] for k, v in franky_sim_mjcf_joints().items()} if armature else None
     return load_robot(str(franky_sim_urdf()), armature=arm)
-
-
-def free_loopback_address(rng: random.Random | None = None) -> str:
-    """A 127.x.y.z address whose port 1337 (TCP) and 1338 (gripper) are free."""
-    rng = rng or random.Random()
-    for _ in range(200):
-        host = f"127.{rng.randint(1, 254)}.{rng.randint(0, 255)}.{rng.randint(1, 254)}"
-        ok = True
-        for port in (1337, 1338):
-            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-                try:
-                    s.bind((host, port))
-                except OSError:
-                    ok = False
-                    break
-        if ok:
-            return host
-    raise RobotError("127.0.0.0/8", "no free loopback address with port 1337 found")
 
 
 def _loopback(host: str) -> str:
@@ -200,7 +180,7 @@ def serve(host: str, *, realtime: bool = False, timeout: float = 0.5, ready=None
             server.cleanup()
 
 
-class FrankySim:
+class FrankySim(ServerProcess):
     """A franky-sim server in a child process on a loopback address (a context manager).
 
     Args:
@@ -210,7 +190,7 @@ class FrankySim:
         startup: how long to wait for the server to be ready [s].
 
     Attributes:
-        address: where to connect; process: the child process.
+        address: where to connect; process: the child process; log_path: its output.
     """
 
     def __init__(
@@ -221,59 +201,23 @@ class FrankySim:
         timeout: float = 0.5,
         startup: float = 60.0,
     ) -> None:
-        self.address = _loopback(host) if host else free_loopback_address()
-        self.realtime, self.timeout, self.startup = realtime, float(timeout), float(startup)
-        self.process: subprocess.Popen | None = None
-
-    def start(self) -> FrankySim:
+        address = _loopback(host) if host else free_loopback_address()
         cmd = [
             sys.executable,
             "-m",
             "ftc_pin.backends.franky_sim",
             "--host",
-            self.address,
+            address,
             "--timeout",
-            str(self.timeout),
+            str(float(timeout)),
         ]
-        if self.realtime:
+        if realtime:
             cmd.append("--realtime")
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.process = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
-        )
-        deadline = time.monotonic() + self.startup
-        lines: list[str] = []
-        assert self.process.stdout is not None
-        while time.monotonic() < deadline:
-            line = self.process.stdout.readline()
-            if not line:
-                break
-            lines.append(line.rstrip())
-            if line.startswith("READY"):
-                return self
-        self.stop()
-        raise RobotError(
-            self.address, "the simulated robot did not start: " + " | ".join(lines[-5:])
-        )
-
-    def stop(self) -> None:
-        """Terminate the server and wait for it (kill after 10 s)."""
-        p = self.process
-        if p is None:
-            return
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(10)
-        if p.stdout is not None:
-            p.stdout.close()
-        self.process = None
+        super().__init__(cmd, address, startup=startup, what="franky-sim")
 
     def __enter__(self) -> FrankySim:
-        return self.start()
+        self.start()
+        return self
 
     def __exit__(self, *exc) -> None:
         self.stop()

@@ -9,8 +9,9 @@ and the arm's URDF:
   faster change with a ``controller_torque_discontinuity`` reflex that ends the
   motion. ``torque_rate="limit"`` applies ``limitRate``; ``"stop"`` stops at the
   first period past the limit (the robot's own reflex, caught one period early).
-  With ``"limit"``, a command that stays rate-limited for ``chatter_periods``
-  periods in a row is a chattering controller: the layer stops it;
+  With ``"limit"``, a command rate-limited in at least ``chatter_fraction`` of
+  the last ``chatter_periods`` periods is a chattering controller (or one that
+  asks for more than the drive can give, for that long): the layer stops it;
 - **torque range**: the URDF effort limits (``"clip"`` or ``"stop"``);
 - **joint positions**: a stop ``position_margin`` [rad] inside the URDF limits;
 - **joint velocities**: a stop above ``velocity_fraction`` of the URDF limits;
@@ -57,7 +58,8 @@ class SafetyLimits:
         mode: ``"enforce"`` (act) or ``"record"`` (only record what it would do).
         max_torque_rate: [N m/s] per joint (one value or nv values).
         torque_rate: ``"limit"`` (libfranka's ``limitRate``), ``"stop"`` or ``"off"``.
-        chatter_periods: with ``"limit"``, stop after this many rate-limited periods in a row.
+        chatter_periods, chatter_fraction: with ``"limit"``, stop when the limit
+            bound in at least this fraction of the last this many periods.
         torque: ``"clip"`` to the URDF effort limits, ``"stop"`` past them, or ``"off"``.
         position_margin: stop this close to a URDF position limit [rad] (None: off).
         velocity_fraction: stop above this fraction of a URDF velocity limit (None: off).
@@ -70,6 +72,7 @@ class SafetyLimits:
     max_torque_rate: float | tuple[float, ...] = KMAX_TORQUE_RATE
     torque_rate: RateAction = "limit"
     chatter_periods: int = 50
+    chatter_fraction: float = 0.5
     torque: RangeAction = "clip"
     position_margin: float | None = 0.01
     velocity_fraction: float | None = 1.0
@@ -89,6 +92,9 @@ class SafetyLimits:
         if not np.all(np.isfinite(rate) & (rate > 0)):
             raise GainError("SafetyLimits.max_torque_rate", self.max_torque_rate, "rates > 0 N m/s")
         _count("SafetyLimits.chatter_periods", self.chatter_periods)
+        f = self.chatter_fraction
+        if not (isinstance(f, (int, float)) and 0 < f <= 1):
+            raise GainError("SafetyLimits.chatter_fraction", f, "a fraction in (0, 1]")
         if self.watchdog_periods is not None:
             _count("SafetyLimits.watchdog_periods", self.watchdog_periods)
         for name, x in (
@@ -202,12 +208,15 @@ class SafetyLayer:
         self.vmax = robot.velocity_limit * f if f is not None else np.full(n, np.inf)
         self.vmax[~np.isfinite(self.vmax)] = np.inf
         self.enforce = lim.mode == "enforce"
+        self._need = max(1, math.ceil(lim.chatter_fraction * lim.chatter_periods - 1e-9))
         self.reset()
 
     def reset(self, last: np.ndarray | None = None) -> None:
         """Before a run; ``last``: the command the robot holds now (None: the first one)."""
         self._last = None if last is None else np.array(last, dtype=float)
-        self._run = 0
+        self._hist = np.zeros(self.limits.chatter_periods, dtype=bool)
+        self._count = 0
+        self._chattered = False
         self._t_prev: float | None = None
         self.trip: Trip | None = None
         self.trips: list[Trip] = []
@@ -296,7 +305,12 @@ class SafetyLayer:
             last = out if self._last is None else self._last
             step = out - last
             bind = np.abs(step) > self.max_step * (1.0 + 1e-9)
-            if bind.any():
+            bound = bool(bind.any())
+            if lim.torque_rate == "limit":
+                slot = k % lim.chatter_periods
+                self._count += int(bound) - int(self._hist[slot])
+                self._hist[slot] = bound
+            if bound:
                 self._rate_rows.append((k, bind))
                 i = int(np.argmax(np.abs(step) / self.max_step))
                 rate = step[i] / self.dt
@@ -311,8 +325,8 @@ class SafetyLayer:
                         f"{abs(rate):.3g} N m/s > {self.max_step[i] / self.dt:.3g} N m/s",
                     )
                 else:
-                    self._run += 1
-                    if self._run >= lim.chatter_periods:
+                    if not self._chattered and self._count >= self._need:
+                        self._chattered = True  # one chattering trip per run
                         self._stop(
                             t,
                             k,
@@ -320,14 +334,11 @@ class SafetyLayer:
                             i,
                             rate,
                             self.max_step[i] / self.dt,
-                            f"rate-limited for {self._run} periods in a row "
-                            f"(asked {abs(rate):.3g} N m/s)",
+                            f"rate-limited in {self._count} of the last "
+                            f"{lim.chatter_periods} periods (asked {abs(rate):.3g} N m/s)",
                         )
-                        self._run = -(10**9)  # one chattering trip per run
                     if self.enforce:
                         out = last + np.clip(step, -self.max_step, self.max_step)
-            elif self._run > 0:
-                self._run = 0
         self._last = out if self.enforce else tau.copy()
         return out
 
@@ -439,7 +450,7 @@ class SafetyLayer:
                 )
             else:
                 any_row = rate.any(axis=1)
-                k = _first_run(any_row, lim.chatter_periods)
+                k, count = _first_window(any_row, lim.chatter_periods, self._need)
                 if k >= 0:
                     i = int(np.argmax(np.abs(step[k]) / self.max_step))
                     trips.append(
@@ -450,20 +461,22 @@ class SafetyLayer:
                             self.names[i],
                             float(rates[k, i]),
                             float(self.max_step[i] / self.dt),
-                            f"rate-limited for {lim.chatter_periods} periods in a row "
-                            f"(asked {abs(rates[k, i]):.3g} N m/s)",
+                            f"rate-limited in {count} of the last {lim.chatter_periods} "
+                            f"periods (asked {abs(rates[k, i]):.3g} N m/s)",
                         )
                     )
         return SafetyReport(lim.mode, lim, _first_of_each(trips), rate, clip, False)
 
 
-def _first_run(mask: np.ndarray, length: int) -> int:
-    """Index where ``mask`` has been True for ``length`` samples in a row (or -1)."""
-    if mask.size < length:
-        return -1
+def _first_window(mask: np.ndarray, window: int, need: int) -> tuple[int, int]:
+    """First index where ``mask`` holds in >= ``need`` of the last ``window`` samples (or -1)."""
     c = np.cumsum(np.concatenate(([0], mask.astype(np.int64))))
-    full = np.flatnonzero(c[length:] - c[:-length] == length)
-    return int(full[0]) + length - 1 if full.size else -1
+    k = np.arange(mask.size)
+    counts = c[k + 1] - c[np.maximum(k + 1 - window, 0)]
+    hit = np.flatnonzero(mask & (counts >= need))
+    if not hit.size:
+        return -1, 0
+    return int(hit[0]), int(counts[hit[0]])
 
 
 def _first_of_each(trips: list[Trip]) -> tuple[Trip, ...]:
