@@ -47,6 +47,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def _animate(args: argparse.Namespace) -> int:
     from .control.gains import DSMCGains
+    from .control.registry import build_gains
     from .viewer import FaultViewer
 
     _check_out_file(args.out, "--out")
@@ -60,7 +61,7 @@ def _animate(args: argparse.Namespace) -> int:
     else:
         from .studies.paper.cases import paper_scenario
 
-        gains = {"two_link_tuned": DSMCGains.two_link_tuned, "paper": DSMCGains.paper}[args.gains]()
+        gains = build_gains("adaptive_dsmc", args.gains)
         options = {"law": args.law} if args.law else {}
         dt = 1e-4 if args.dt is None else args.dt
         scenario = paper_scenario(args.case, gains, dt, **options)
@@ -364,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .studies.benchmark.command import add_parsers
 
     add_parsers(sub)  # tune, benchmark
+    from .robot_command import add_parser
+
+    add_parser(sub)  # run
     return parser
 
 

@@ -298,12 +298,14 @@ def make_plant(robot: Robot, change: PlantChange, *, path: str | Path | None = N
     data = _to_xml(urdf, note)
     out = _output_path(path, data)
     _write_atomic(out, data)
+    armature = {j: float(a) for j, a in zip(robot.joint_names, robot.armature) if a}
     plant = load_robot(
         out,
         locked_joints=dict(robot._lock_positions),
         gravity=robot.gravity,
         package_dirs=robot.package_dirs,
         allow_outside_limits=True,  # the nominal robot's locks were accepted already
+        armature=armature or None,  # URDF cannot carry it: the robot's rotors stay
     )
     if plant.joint_names != robot.joint_names:  # pragma: no cover - a payload adds no joint
         raise UrdfError(
