@@ -115,8 +115,7 @@ def main() -> None:
     lines = []
     for name, c in table["controllers"].items():
         lines += [
-            f"**{name}** (on franky-sim, the safety layer acting: "
-            f"{c['on the robot, enforced']})",
+            f"**{name}** (on franky-sim, the safety layer acting: {c['on the robot, enforced']})",
             "",
             "| route | max error [rad] | after the fault | final | max q gap to the robot "
             "[rad] | max torque gap [N m] | rate-limited share | chattering [N m/s] |",

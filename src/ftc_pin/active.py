@@ -30,6 +30,7 @@ from .control.base import Controller
 from .diagnosis.observer import MomentumObserver
 from .exceptions import GainError
 from .plant.actuators import Actuators
+from .robot.terms import DynamicsTerms
 
 __all__ = ["ObserverCompensated"]
 
@@ -65,6 +66,10 @@ class ObserverCompensated(Controller):
         self.observer = MomentumObserver(inner.robot, inner.dt, gain, drive=drive)
         self._clip = bool(clip_to_effort)
         self.backend = getattr(inner, "backend", "python")
+        self.needs_minv = bool(getattr(inner, "needs_minv", False))
+        self._terms = DynamicsTerms(inner.robot)
+        # the observer takes the law's terms unless it models a payload the law does not
+        self._share = self.observer.shares_terms
         self.reset()
 
     def __repr__(self) -> str:
@@ -95,11 +100,20 @@ class ObserverCompensated(Controller):
         out[width:] = self._r
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
-        tau = self.inner.update(q, v, q_ref, v_ref, a_ref) - self._r
+        chk = self.robot.check_vector
+        return self.compute(
+            chk("q", q), chk("v", v), chk("q_ref", q_ref), chk("v_ref", v_ref), chk("a_ref", a_ref)
+        )
+
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        """The law's torque minus the residual; one set of dynamics terms for both."""
+        if terms is None:
+            terms = self._terms(q, v, self.needs_minv)
+        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms) - self._r
         if self._clip:
             lim = self.robot.effort_limit
             np.clip(tau, -lim, lim, out=tau)
-        self._r = self.observer.update(q, v, tau)
+        self._r = self.observer.update(q, v, tau, check=False, terms=terms if self._share else None)
         self._steps += 1
         return tau
 

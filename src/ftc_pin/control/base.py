@@ -2,9 +2,11 @@
 
 Every controller of ftc_pin derives from :class:`Controller`; so can yours.
 Subclass it, call ``super().__init__(robot, dt)`` and implement
-:meth:`Controller.update`. A controller gets the *measured* state and the
-reference, and returns the torque to hold over the next period. It keeps its
-own model of the arm (``self.robot``), which need not be the plant.
+:meth:`Controller.update` (and, to skip its input checks inside the control
+loop and take the period's shared dynamics terms, :meth:`Controller.compute`).
+A controller gets the *measured* state and the reference, and returns the
+torque to hold over the next period. It keeps its own model of the arm
+(``self.robot``), which need not be the plant.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 
 from ..exceptions import GainError
 from ..robot.model import Robot
+from ..robot.terms import Terms
 
 __all__ = ["Controller"]
 
@@ -35,6 +38,8 @@ class Controller(ABC):
     """
 
     backend: str = "python"
+    #: whether :meth:`compute` uses H^-1 from the shared terms (a period-sized layer)
+    needs_minv: bool = False
 
     def __init__(self, robot: Robot, dt: float) -> None:
         if not isinstance(robot, Robot):
@@ -73,6 +78,25 @@ class Controller(ABC):
         a_ref: np.ndarray,
     ) -> np.ndarray:
         """The torque [N m] (size nv) to hold over the next period, from the measured state."""
+
+    def compute(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray,
+        terms: Terms | None = None,
+    ) -> np.ndarray:
+        """:meth:`update` without the input checks, with the period's dynamics terms.
+
+        The control loop calls this: its inputs are checked once, at the edge
+        (float vectors of size nv), and ``terms`` may carry H, C, G, F (and
+        H^-1 when :attr:`needs_minv`) at (q, v), computed once for the period
+        and shared with an observer (:mod:`ftc_pin.robot.terms`). The default
+        calls :meth:`update`; a model-based law overrides it.
+        """
+        return self.update(q, v, q_ref, v_ref, a_ref)
 
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
         """Names and shapes of the internal states that :meth:`state_vector` writes (none)."""

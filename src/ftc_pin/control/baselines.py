@@ -143,6 +143,10 @@ class _ModelBased(Controller):
         names = ("q", "v", "q_ref", "v_ref", "a_ref")
         return tuple(self.robot.check_vector(n, x) for n, x in zip(names, vectors))
 
+    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        """The torque [N m] for the measured state and the reference (inputs checked)."""
+        return self.compute(*self._check(q, v, q_ref, v_ref, a_ref))
+
     def _terms(self, q: np.ndarray, v: np.ndarray):
         qp = self.robot.configuration(q)
         H = pin.crba(self._model, self._data, qp)
@@ -191,9 +195,8 @@ class ComputedTorquePD(_ModelBased):
         gains = CTCGains(kp=tuple(map(float, w**2)), kd=tuple(map(float, 2 * w)), name="for_robot")
         return cls(robot, gains, dt, clip_to_effort=_has_limits(robot))
 
-    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
-        q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
-        H, C, G, F = self._terms(q, v)
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
         a = a_ref + self._kd * (v_ref - v) + self._kp * (q_ref - q)
         return self._finish(H @ a + C @ v + G + F)
 
@@ -237,9 +240,8 @@ class SlidingModeControl(_ModelBased):
         )
         return cls(robot, gains, dt, clip_to_effort=_has_limits(robot))
 
-    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
-        q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
-        H, C, G, F = self._terms(q, v)
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
         z = q - q_ref
         zd = v - v_ref
         S = zd + self._l * z

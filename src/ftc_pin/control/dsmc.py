@@ -232,6 +232,7 @@ class AdaptiveDSMC(Controller):
         self._zeros = np.zeros(n)
         self._eye = np.eye(n)
         self._auto_layer = options.switch == "auto"
+        self.needs_minv = self._auto_layer
         self._plain_q = robot.nq == robot.nv  # no continuous joint: q is Pinocchio's q
         self._est = n if options.law == "per_joint" else 1
         self.reset()
@@ -418,13 +419,22 @@ class AdaptiveDSMC(Controller):
             ok = False
         if not ok:
             q, v, q_ref, v_ref, a_ref = self._coerce(q, v, q_ref, v_ref, a_ref)
-        model, data = self._model, self._data
-        qp = q if self._plain_q else self.robot.configuration(q)
-        H = pin.crba(model, data, qp)
-        C = pin.computeCoriolisMatrix(model, data, qp, v)
-        G = pin.computeGeneralizedGravity(model, data, qp)
-        F = self.robot.friction(v) if self._friction else self._zeros
-        minv = pin.computeMinverse(model, data, qp) if self._auto_layer else self._eye
+        return self.compute(q, v, q_ref, v_ref, a_ref)
+
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        """:meth:`update` without the input checks, with the period's shared terms."""
+        if terms is None:
+            model, data = self._model, self._data
+            qp = q if self._plain_q else self.robot.configuration(q)
+            H = pin.crba(model, data, qp)
+            C = pin.computeCoriolisMatrix(model, data, qp, v)
+            G = pin.computeGeneralizedGravity(model, data, qp)
+            F = self.robot.friction(v) if self._friction else self._zeros
+            minv = pin.computeMinverse(model, data, qp) if self._auto_layer else self._eye
+        else:
+            H, C, G = terms.H, terms.C, terms.G
+            F = terms.F if self._friction else self._zeros
+            minv = terms.Minv if self._auto_layer else self._eye
         tau = np.empty(self._n)
         if self._step(q, v, q_ref, v_ref, a_ref, H, C, G, F, minv, self._st, self._p, tau):
             self._raise_non_finite(q, v, q_ref, v_ref, a_ref)

@@ -119,9 +119,8 @@ class ComputedTorquePID(_ModelBased):
     def state_vector(self, out: np.ndarray) -> None:
         out[:] = self._int
 
-    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
-        q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
-        H, C, G, F = self._terms(q, v)
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
         z = q - q_ref
         a = a_ref - self._kd * (v - v_ref) - self._kp * z - self._ki * self._int
         tau = H @ a + C @ v + G + F

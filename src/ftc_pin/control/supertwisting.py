@@ -105,9 +105,8 @@ class SuperTwistingSMC(_ModelBased):
     def state_vector(self, out: np.ndarray) -> None:
         out[:] = self._w
 
-    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
-        q, v, q_ref, v_ref, a_ref = self._check(q, v, q_ref, v_ref, a_ref)
-        H, C, G, F = self._terms(q, v)
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
         zd = v - v_ref
         S = zd + self._l * (q - q_ref)
         sg = np.sign(S)

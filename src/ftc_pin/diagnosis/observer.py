@@ -55,6 +55,7 @@ from ..exceptions import GainError
 from ..plant.actuators import ActuatorChain, Actuators, whole_periods
 from ..plant.sensors import Sensors
 from ..robot.model import Robot
+from ..robot.terms import Terms
 
 __all__ = ["MomentumObserver", "SensorMatch", "observer_gain", "step_response"]
 
@@ -269,25 +270,47 @@ class MomentumObserver:
         """Number of samples seen since the last reset."""
         return self._k
 
-    def momentum_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """p = H(q) v [N m s] and n = C(q, v)^T v - G(q) - F(v) [N m] at one sample."""
-        qp = self.robot.configuration(q)
-        H = pin.crba(self._model, self._data, qp)
-        C = pin.computeCoriolisMatrix(self._model, self._data, qp, v)
-        G = pin.computeGeneralizedGravity(self._model, self._data, qp)
+    @property
+    def shares_terms(self) -> bool:
+        """Whether the observer's model is the robot's (no payload): it can take shared terms."""
+        return self._model is self.robot.model
+
+    def momentum_terms(
+        self, q: np.ndarray, v: np.ndarray, terms: Terms | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """p = H(q) v [N m s] and n = C(q, v)^T v - G(q) - F(v) [N m] at one sample.
+
+        ``terms``: H, C, G at (q, v) already computed this period (the robot's
+        model; only when :attr:`shares_terms`).
+        """
+        if terms is None:
+            qp = self.robot.configuration(q)
+            H = pin.crba(self._model, self._data, qp)
+            C = pin.computeCoriolisMatrix(self._model, self._data, qp, v)
+            G = pin.computeGeneralizedGravity(self._model, self._data, qp)
+        else:
+            H, C, G = terms.H, terms.C, terms.G
         n = C.T @ v - G
         if self.robot.has_friction:
-            n = n - self.robot.friction(v)
+            n = n - (self.robot.friction(v) if terms is None else terms.F)
         return H @ v, n
 
     def update(
-        self, q: np.ndarray, v: np.ndarray, tau_cmd: np.ndarray, *, check: bool = True
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau_cmd: np.ndarray,
+        *,
+        check: bool = True,
+        terms: Terms | None = None,
     ) -> np.ndarray:
         """Take sample k (measured q [rad], v [rad/s] and the command [N m]); return r_k [N m].
 
         ``tau_cmd`` is the torque commanded at this sample, held over the next
         period: it enters the residual from the next sample on. ``check=False``
         skips the input checks (size, finiteness), for replays of recorded signals.
+        ``terms``: the period's H, C, G at (q, v), shared with a controller
+        (:mod:`ftc_pin.robot.terms`; only when :attr:`shares_terms`).
 
         Returns:
             A copy of the residual r_k, size ``nv`` [N m].
@@ -299,7 +322,7 @@ class MomentumObserver:
             q = self.robot.check_vector("q", q)
             v = self.robot.check_vector("v", v)
             tau_cmd = self.robot.check_vector("tau_cmd", tau_cmd)
-        p, nterm = self.momentum_terms(q, v)
+        p, nterm = self.momentum_terms(q, v, terms)
         if self._k > 0:
             dt = self.dt
             tau_in = self._match_tau.update(self._tau)

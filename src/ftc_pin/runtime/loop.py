@@ -136,6 +136,8 @@ class ControlLoop:
         self._TICK = np.zeros(N1)
         self._wire_is_cmd = not (self.injection or self._online)
         self._label = type(controller).__name__
+        # the unchecked path (inputs are checked at the edge); a duck-typed controller: update
+        self._compute = getattr(controller, "compute", None) or controller.update
         self.reset()
 
     def reset(self, initial_command: np.ndarray | None = None) -> None:
@@ -155,7 +157,7 @@ class ControlLoop:
         ctrl = self.controller
         if self._width:
             ctrl.state_vector(self._CS[k])
-        tau = ctrl.update(m.q, m.v, self._QR[k], self._VR[k], self._AR[k])
+        tau = self._compute(m.q, m.v, self._QR[k], self._VR[k], self._AR[k])
         if not (isinstance(tau, np.ndarray) and tau.shape == (self.n,)):
             raise DimensionError(
                 f"the torque returned by {self._label}.update", np.shape(tau), (self.n,)

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..exceptions import GainError
 from ..robot.model import Robot
+from . import safety_kernels as _kernels
 
 __all__ = ["KMAX_TORQUE_RATE", "SafetyLayer", "SafetyLimits", "SafetyReport", "Trip"]
 
@@ -208,6 +209,12 @@ class SafetyLayer:
         self.vmax = robot.velocity_limit * f if f is not None else np.full(n, np.inf)
         self.vmax[~np.isfinite(self.vmax)] = np.inf
         self.enforce = lim.mode == "enforce"
+        self._clip = self.enforce and lim.torque == "clip"
+        self._rate = lim.torque_rate != "off"
+        self._limit = self.enforce and lim.torque_rate == "limit"
+        self._zeros = np.zeros(n)
+        self._over = np.zeros(n, dtype=bool)
+        self._bind = np.zeros(n, dtype=bool)
         self._need = max(1, math.ceil(lim.chatter_fraction * lim.chatter_periods - 1e-9))
         self.reset()
 
@@ -246,74 +253,83 @@ class SafetyLayer:
                     f"{gap:.1f} periods since the last reading",
                 )
         self._t_prev = t
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        bad, pos, vel = _kernels.check_state(q, v, self.lower, self.upper, self.vmax)
+        if bad >= 0:
             self._stop(t, k, "non_finite", -1, math.nan, 0.0, "the measured state is not finite")
-        else:
-            out = np.flatnonzero((q < self.lower) | (q > self.upper))
-            if out.size:
-                i = int(out[0])
-                lim = self.lower[i] if q[i] < self.lower[i] else self.upper[i]
-                self._stop(
-                    t,
-                    k,
-                    "position_limit",
-                    i,
-                    q[i],
-                    lim,
-                    f"q = {q[i]:.4f} rad is past {lim:.4f} rad (margin included)",
-                )
-            fast = np.flatnonzero(np.abs(v) > self.vmax)
-            if fast.size:
-                i = int(fast[0])
-                self._stop(
-                    t,
-                    k,
-                    "velocity_limit",
-                    i,
-                    v[i],
-                    self.vmax[i],
-                    f"|v| = {abs(v[i]):.3f} rad/s > {self.vmax[i]:.3f} rad/s",
-                )
+            return False
+        if pos >= 0:
+            i = pos
+            lim = self.lower[i] if q[i] < self.lower[i] else self.upper[i]
+            self._stop(
+                t,
+                k,
+                "position_limit",
+                i,
+                q[i],
+                lim,
+                f"q = {q[i]:.4f} rad is past {lim:.4f} rad (margin included)",
+            )
+        if vel >= 0:
+            i = vel
+            self._stop(
+                t,
+                k,
+                "velocity_limit",
+                i,
+                v[i],
+                self.vmax[i],
+                f"|v| = {abs(v[i]):.3f} rad/s > {self.vmax[i]:.3f} rad/s",
+            )
         return self.trip is None
 
     def filter(self, k: int, t: float, tau: np.ndarray) -> np.ndarray:
         """The command that may leave at period ``k`` (a new array); sets :attr:`trip`."""
         lim = self.limits
-        if not np.isfinite(tau).all():
-            i = int(np.flatnonzero(~np.isfinite(tau))[0])
-            self._stop(t, k, "non_finite", i, tau[i], 0.0, "the command is not finite")
-            return np.zeros_like(tau) if self._last is None else self._last.copy()
-        out = tau.copy()
-        if lim.torque != "off":
-            over = np.abs(out) > self.effort
-            if over.any():
-                self._clip_rows.append((k, over))
-                i = int(np.flatnonzero(over)[0])
-                if lim.torque == "stop":
-                    self._stop(
-                        t,
-                        k,
-                        "torque_range",
-                        i,
-                        out[i],
-                        self.effort[i],
-                        f"|tau| = {abs(out[i]):.3g} N m > {self.effort[i]:.3g} N m",
-                    )
-                if self.enforce:
-                    np.clip(out, -self.effort, self.effort, out=out)
-        if lim.torque_rate != "off":
-            last = out if self._last is None else self._last
-            step = out - last
-            bind = np.abs(step) > self.max_step * (1.0 + 1e-9)
-            bound = bool(bind.any())
-            if lim.torque_rate == "limit":
-                slot = k % lim.chatter_periods
-                self._count += int(bound) - int(self._hist[slot])
-                self._hist[slot] = bound
+        has_last = self._last is not None
+        last = self._last if has_last else self._zeros
+        out = np.empty_like(tau)
+        over, bind = self._over, self._bind
+        bad, first_over, worst = _kernels.filter_command(
+            tau,
+            last,
+            has_last,
+            self.max_step,
+            self.effort,
+            self._clip,
+            self._limit,
+            self._rate,
+            out,
+            over,
+            bind,
+        )
+        if bad >= 0:
+            self._stop(t, k, "non_finite", bad, tau[bad], 0.0, "the command is not finite")
+            return last.copy()
+        if first_over >= 0:
+            self._clip_rows.append((k, over.copy()))
+            if lim.torque == "stop":
+                i = first_over
+                self._stop(
+                    t,
+                    k,
+                    "torque_range",
+                    i,
+                    tau[i],
+                    self.effort[i],
+                    f"|tau| = {abs(tau[i]):.3g} N m > {self.effort[i]:.3g} N m",
+                )
+        if self._rate:
+            slot = k % lim.chatter_periods
+            bound = worst >= 0
+            self._count += int(bound) - int(self._hist[slot])
+            self._hist[slot] = bound
             if bound:
-                self._rate_rows.append((k, bind))
-                i = int(np.argmax(np.abs(step) / self.max_step))
-                rate = step[i] / self.dt
+                self._rate_rows.append((k, bind.copy()))
+                i = worst
+                step = (
+                    tau[i] if not self._clip else min(max(tau[i], -self.effort[i]), self.effort[i])
+                ) - last[i]
+                rate = step / self.dt
                 if lim.torque_rate == "stop":
                     self._stop(
                         t,
@@ -324,21 +340,18 @@ class SafetyLayer:
                         self.max_step[i] / self.dt,
                         f"{abs(rate):.3g} N m/s > {self.max_step[i] / self.dt:.3g} N m/s",
                     )
-                else:
-                    if not self._chattered and self._count >= self._need:
-                        self._chattered = True  # one chattering trip per run
-                        self._stop(
-                            t,
-                            k,
-                            "chattering",
-                            i,
-                            rate,
-                            self.max_step[i] / self.dt,
-                            f"rate-limited in {self._count} of the last "
-                            f"{lim.chatter_periods} periods (asked {abs(rate):.3g} N m/s)",
-                        )
-                    if self.enforce:
-                        out = last + np.clip(step, -self.max_step, self.max_step)
+                elif not self._chattered and self._count >= self._need:
+                    self._chattered = True  # one chattering trip per run
+                    self._stop(
+                        t,
+                        k,
+                        "chattering",
+                        i,
+                        rate,
+                        self.max_step[i] / self.dt,
+                        f"rate-limited in {self._count} of the last "
+                        f"{lim.chatter_periods} periods (asked {abs(rate):.3g} N m/s)",
+                    )
         self._last = out if self.enforce else tau.copy()
         return out
 

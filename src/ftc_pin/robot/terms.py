@@ -1,0 +1,62 @@
+"""The dynamics terms of one control period, computed once and shared.
+
+A model-based controller needs H(q) (CRBA), C(q, v) (``computeCoriolisMatrix``),
+G(q) (``computeGeneralizedGravity``), the URDF friction F(v), and some laws
+H^-1(q) (``computeMinverse``). The momentum observer needs the same terms at the
+same measured state. :class:`DynamicsTerms` computes them once per period; an
+:class:`~ftc_pin.active.ObserverCompensated` controller hands the same
+:class:`Terms` to its law and to its observer (``tests/test_terms.py`` checks
+that the shared terms give the same torques, bit for bit).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .model import Robot
+
+__all__ = ["DynamicsTerms", "Terms"]
+
+
+class Terms(NamedTuple):
+    """H, C, G, F and (when asked for) H^-1 at one (q, v); read-only by contract.
+
+    ``q`` and ``v`` are the state they were computed at.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    H: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    F: np.ndarray | float
+    Minv: np.ndarray | None = None
+
+
+class DynamicsTerms:
+    """Computes :class:`Terms` for one robot, with Pinocchio data of its own.
+
+    Args:
+        robot: the model.
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._plain = not robot._continuous
+        self._friction = robot.has_friction
+
+    def __call__(self, q: np.ndarray, v: np.ndarray, minv: bool = False) -> Terms:
+        """The terms at (q, v); ``minv`` adds H^-1. The arrays are new each call."""
+        model, data = self._model, self._data
+        qp = q if self._plain else self.robot.configuration(q)
+        H = pin.crba(model, data, qp)
+        C = pin.computeCoriolisMatrix(model, data, qp, v)
+        G = pin.computeGeneralizedGravity(model, data, qp)
+        F = self.robot.friction(v) if self._friction else 0.0
+        Mi = pin.computeMinverse(model, data, qp) if minv else None
+        return Terms(q, v, H, C, G, F, Mi)
