@@ -47,7 +47,8 @@ q0, v0, _ = ref.evaluate(0.0)
 runs = {
     "paper case, two-link, 1e-4 s, 2 s": lambda: simulate(
         two, AdaptiveDSMC(two, DSMCGains.two_link_tuned(), dt=1e-4), Sinusoid.paper(),
-        duration=2.0, dt=1e-4, faults=[LossOfEffectiveness("joint2", schedule=Step(1.0), factor=0.2)],
+        duration=2.0, dt=1e-4,
+        faults=[LossOfEffectiveness("joint2", schedule=Step(1.0), factor=0.2)],
         disturbance=SinusoidalVelocityDisturbance(0.2), progress=False),
     "Panda, DSMC per joint, ideal, 3 s": lambda: simulate(
         panda, AdaptiveDSMC.for_robot(panda, dt=1e-3, law="per_joint"), ref, duration=3.0,
@@ -57,7 +58,8 @@ runs = {
                                    30.0, drive=preset.actuators),
         ref, duration=3.0, dt=1e-3, q0=q0, v0=v0, plant=plant, actuators=preset.actuators,
         sensors=preset.sensors,
-        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(1.0), factor=0.7)], progress=False),
+        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(1.0), factor=0.7)],
+        progress=False),
 }
 out = {}
 for name, fn in runs.items():
