@@ -15,6 +15,9 @@ law's commands untouched). Routes:
 4. the same loop on franky-sim through pylibfranka (MuJoCo FR3 MJCF, its
    ``implicitfast`` integrator, the robot adding gravity from its URDF).
 
+Each controller also runs on franky-sim with the safety layer acting, with the
+model and with the model *without* the MJCF's rotor inertia (what a URDF alone gives).
+
 Writes ``twin.json`` and ``twin.md`` (the table of docs/robot.md) to ``--out``.
 """
 
@@ -49,12 +52,17 @@ FAULT = LossOfEffectiveness("joint4", schedule=Step(2.0), factor=0.5)
 
 
 def controllers(fr3):
+    """Each controller of the comparison for the model ``fr3``."""
     return {
         "CTC-PD + observer": lambda: ObserverCompensated(ComputedTorquePD.for_robot(fr3, DT), 30.0),
         "DSMC per joint + observer": lambda: ObserverCompensated(
             AdaptiveDSMC.for_robot(fr3, dt=DT, law="per_joint"), 30.0
         ),
     }
+
+
+def verdict(res) -> str:
+    return res.safety.summary().replace("\n", "; ") if res.stopped else "ran to the end, no trip"
 
 
 def row(res, ref_res=None) -> dict:
@@ -80,6 +88,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fr3 = franky_sim_model()
+    bare = franky_sim_model(armature=False)
     mj = franky_sim_mjcf_joints()
     friction = PlantChange(
         damping={j: v["damping"] for j, v in mj.items()},
@@ -96,6 +105,9 @@ def main() -> None:
         for name, make in controllers(fr3).items():
             real = run(robot, make(), ref, duration=DURATION, faults=[FAULT], safety=record)
             enforced = run(robot, make(), ref, duration=DURATION, faults=[FAULT])
+            no_rotors = run(
+                robot, controllers(bare)[name](), ref, duration=DURATION, faults=[FAULT]
+            )
             kw = dict(duration=DURATION, dt=DT, q0=real.q[0], command_faults=[FAULT])
             routes = {
                 "simulate, Pinocchio, plant = model": simulate(fr3, make(), ref, **kw),
@@ -106,9 +118,12 @@ def main() -> None:
             }
             rows = {k: row(v, real) for k, v in routes.items()}
             rows["franky-sim through pylibfranka"] = row(real)
-            verdict = enforced.safety.summary() if enforced.stopped else "ran to the end, no trip"
-            table["controllers"][name] = {"routes": rows, "on the robot, enforced": verdict}
-            print(name, json.dumps(rows, indent=1), verdict, flush=True)
+            table["controllers"][name] = {
+                "routes": rows,
+                "on the robot, enforced": verdict(enforced),
+                "on the robot, enforced, model without rotor inertia": verdict(no_rotors),
+            }
+            print(name, json.dumps(table["controllers"][name], indent=1), flush=True)
         robot.disconnect()
     table["wall_time_s"] = round(time.time() - t0, 1)
     (out / "twin.json").write_text(json.dumps(table, indent=1))
@@ -130,7 +145,12 @@ def main() -> None:
                 f"{'-' if tgap is None else f'{tgap:.2f}'} | {r['rate_limited_share']:.3f} | "
                 f"{r['chattering_Nm_per_s']:.3g} |"
             )
-        lines.append("")
+        lines += [
+            "",
+            "Without the rotor inertia in the model, on franky-sim with the layer acting: "
+            + c["on the robot, enforced, model without rotor inertia"],
+            "",
+        ]
     (out / "twin.md").write_text("\n".join(lines))
     print("\n".join(lines))
 

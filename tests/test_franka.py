@@ -211,3 +211,32 @@ def test_the_server_leaves_no_process_behind():
         pid = sim.process.pid
         assert psutil.pid_exists(pid)
     assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+
+
+def test_the_franka_example_runs_against_the_simulated_robot(tmp_path):
+    """examples/franka_fault.py, headless: it starts franky-sim, runs, saves and loads the log."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "franka_fault.py"
+    proc = subprocess.run(
+        [sys.executable, str(example), "--controller", "pd", "--duration", "3"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "ComputedTorquePD + observer on franka@127." in proc.stdout
+    assert "safety (enforce): no trip" in proc.stdout
+    assert "loaded back, same metrics" in proc.stdout
+    assert (tmp_path / "franka_fault.parquet").stat().st_size > 10_000
+
+
+def test_a_real_address_needs_confirmation(tmp_path):
+    from ftc_pin.cli import main
+
+    log = tmp_path / "run.parquet"
+    assert main(["run", "192.0.2.10", "--out", str(log)]) == 2  # TEST-NET-1: nothing sent
+    assert not log.exists()

@@ -18,8 +18,10 @@ pytest.importorskip("franky_sim")
 from ftc_pin import (  # noqa: E402
     ComputedTorquePD,
     FrankaRobot,
+    LossOfEffectiveness,
     ReflexError,
     SafetyLimits,
+    Step,
     load_result,
     run,
 )
@@ -59,9 +61,11 @@ def reference(robot):
     return MinimumJerkPath([q0, q0 + STROKE, q0], 1.0)
 
 
-def test_a_healthy_controller_runs_cleanly_under_the_robots_reflexes(robot, fr3, reference):
+def test_a_smooth_controller_runs_cleanly_under_the_robots_reflexes(robot, fr3, reference):
+    """CTC-PD with the observer, a 50 % loss on joint 4 from 1 s: no reflex, no trip."""
     ctrl = ObserverCompensated(ComputedTorquePD.for_robot(fr3, DT), 30.0)
-    res = run(robot, ctrl, reference, duration=3.0)
+    loss = LossOfEffectiveness("joint4", schedule=Step(1.0), factor=0.5)
+    res = run(robot, ctrl, reference, duration=3.0, faults=[loss])
     assert len(res.t) == 3001 and res.safety.ok
     assert res.max_error().max() < 0.05 * np.abs(STROKE).max()
 

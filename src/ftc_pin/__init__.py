@@ -78,7 +78,7 @@ from .sim.loop import simulate
 from .sim.result import SimulationResult
 from .sim.scenario import Scenario
 
-__version__ = "0.2.0"
+__version__ = "0.3.0.dev0"
 
 __all__ = [
     "ActuatorFault",

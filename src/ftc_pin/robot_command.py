@@ -3,9 +3,9 @@
 ::
 
     ftc-pin run franky-sim --controller adaptive_dsmc --observer 30 \\
-        --fault loss_of_effectiveness:joint4:0.5@2 --log run.parquet
+        --fault loss_of_effectiveness:joint4:0.5@2 --out run.parquet
     ftc-pin run 172.16.0.2 --model panda --controller computed_torque --observer 30 \\
-        --fault loss_of_effectiveness:panda_joint4:0.5@2 --log run.parquet --i-mean-it
+        --fault loss_of_effectiveness:panda_joint4:0.5@2 --out run.parquet --i-mean-it
 
 ``franky-sim`` and ``franka-sim`` start a simulated Franka on a loopback address
 for the run (franka-sim enforces the robot's reflexes). An address that is not
@@ -106,7 +106,9 @@ def add_parser(sub) -> None:
         default="enforce",
         help="the safety layer acts (default) or only records what it would do",
     )
-    p.add_argument("--log", default="run.parquet", help="the log to write (Parquet)")
+    p.add_argument(
+        "--out", default="run.parquet", help="the log to write (Parquet; default run.parquet)"
+    )
     p.add_argument(
         "--i-mean-it",
         action="store_true",
@@ -134,7 +136,7 @@ def _run(args: argparse.Namespace) -> int:
     from .robot.loading import load_robot
     from .runtime.safety import SafetyLimits
 
-    _check_out_file(args.log, "--log", "run.parquet")
+    _check_out_file(args.out, "--out", "run.parquet")
     simulated = args.address in SIMULATORS
     if not simulated and not is_loopback(args.address) and not args.i_mean_it:
         limits = SafetyLimits()
@@ -185,10 +187,10 @@ def _run(args: argparse.Namespace) -> int:
             duration=args.duration,
             faults=args.fault,
             safety=safety,
-            log=Path(args.log),
+            log=Path(args.out),
         )
     print(f"max |q - q_ref| per joint [rad]: {np.array2string(result.max_error(), precision=4)}")
     print(result.safety.summary())
     print(result.timing.summary())
-    print(f"wrote {args.log} ({len(result.t)} periods); load it with ftc_pin.load_result")
+    print(f"wrote {args.out} ({len(result.t)} periods); load it with ftc_pin.load_result")
     return 1 if result.stopped else 0

@@ -185,14 +185,24 @@ class ComputedTorquePD(_ModelBased):
         return f"ComputedTorquePD(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
 
     @classmethod
-    def for_robot(cls, robot: Robot, dt: float, **design_options: float) -> ComputedTorquePD:
+    def for_robot(
+        cls,
+        robot: Robot,
+        dt: float,
+        *,
+        omega_scale: float = 1.0,
+        zeta: float = 1.0,
+        **design_options: float,
+    ) -> ComputedTorquePD:
         """Critically damped PD at the bandwidth of :func:`~ftc_pin.control.workspace.design`.
 
-        kp_i = omega_i^2, kd_i = 2 omega_i; clipped to the effort limits where the URDF has them.
+        kp_i = w_i^2, kd_i = 2 zeta w_i with w_i = omega_scale omega_i; clipped to the
+        effort limits where the URDF has them. The scales are what a tuner searches.
         """
         d = design(robot, dt, **design_options)
-        w = d.omega
-        gains = CTCGains(kp=tuple(map(float, w**2)), kd=tuple(map(float, 2 * w)), name="for_robot")
+        w = d.omega * omega_scale
+        kd = 2 * w if zeta == 1.0 else 2 * zeta * w
+        gains = CTCGains(kp=tuple(map(float, w**2)), kd=tuple(map(float, kd)), name="for_robot")
         return cls(robot, gains, dt, clip_to_effort=_has_limits(robot))
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
@@ -224,18 +234,27 @@ class SlidingModeControl(_ModelBased):
         return f"SlidingModeControl(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
 
     @classmethod
-    def for_robot(cls, robot: Robot, dt: float, **design_options: float) -> SlidingModeControl:
+    def for_robot(
+        cls,
+        robot: Robot,
+        dt: float,
+        *,
+        omega_scale: float = 1.0,
+        layer_scale: float = 1.0,
+        **design_options: float,
+    ) -> SlidingModeControl:
         """SMC with l_i = omega_i, k_i = the robust gain and a period-sized layer phi_i.
 
         From :func:`~ftc_pin.control.workspace.design`: the layer phi_i = 2 dt m_i k_i
         keeps one period of switching inside half the layer, so the discrete loop
-        does not chatter across it.
+        does not chatter across it. ``omega_scale`` and ``layer_scale`` scale l and
+        phi; the design option ``robust_fraction`` sets k.
         """
         d = design(robot, dt, **design_options)
         gains = SMCGains(
-            l=tuple(map(float, d.omega)),
+            l=tuple(map(float, d.omega * omega_scale)),
             k=tuple(map(float, d.robust)),
-            phi=tuple(map(float, d.layer)),
+            phi=tuple(map(float, d.layer * layer_scale)),
             name="for_robot",
         )
         return cls(robot, gains, dt, clip_to_effort=_has_limits(robot))

@@ -244,6 +244,11 @@ class AdaptiveDSMC(Controller):
         dt: float,
         *,
         law: Law = "per_joint",
+        omega_scale: float = 1.0,
+        rho_scale: float = 1.0,
+        beta: float = 0.1,
+        K0_fraction: float = 0.005,
+        layer_scale: float = 2.0,
         **design_options: float,
     ) -> AdaptiveDSMC:
         """A configuration derived from the robot (:mod:`ftc_pin.control.workspace`).
@@ -253,24 +258,35 @@ class AdaptiveDSMC(Controller):
         Panda preset, rho1 != rho2 as Remark 6 needs); mu = 0.5, beta = 0.1 and
         lambda1 = lambda2 = 0.05 rad/s as printed; eps = 0.1 N m; K0 = 0.5 % of the
         median effort limit; the ``"auto"`` period-sized layer with c = 2, effort
-        clipping and anti-windup where the URDF has effort limits.
+        clipping and anti-windup where the URDF has effort limits. The tuner's
+        scales: ``omega_scale`` (l), ``rho_scale`` (rho1, rho2), ``beta``,
+        ``K0_fraction`` (K0 over the median effort) and ``layer_scale`` (c).
         """
         d = design(robot, dt, **design_options)
-        w = float(np.median(d.omega))
+        lw = d.omega * omega_scale
+        w = float(np.median(lw))
         gains = DSMCGains(
-            l=tuple(map(float, d.omega)),
-            rho1=0.5 * w,
-            rho2=0.6 * w,
+            l=tuple(map(float, lw)),
+            rho1=rho_scale * 0.5 * w,
+            rho2=rho_scale * 0.6 * w,
             mu=0.5,
-            beta=0.1,
+            beta=beta,
             eps=0.1,
             lambda1=0.05,
             lambda2=0.05,
-            K0=0.005 * float(np.median(d.effort)),
+            K0=K0_fraction * float(np.median(d.effort)),
             name="for_robot",
         )
         clip = bool(np.all(np.isfinite(robot.effort_limit)))
-        return cls(robot, gains, dt, law=law, boundary_layer="auto", clip_to_effort=clip)
+        return cls(
+            robot,
+            gains,
+            dt,
+            law=law,
+            boundary_layer="auto",
+            layer_scale=layer_scale,
+            clip_to_effort=clip,
+        )
 
     def __reduce__(self):
         """Pickle as its constructor's arguments (the Pinocchio data is rebuilt)."""

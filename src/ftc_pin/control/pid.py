@@ -91,19 +91,28 @@ class ComputedTorquePID(_ModelBased):
         return f"ComputedTorquePID(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
 
     @classmethod
-    def for_robot(cls, robot: Robot, dt: float, **design_options: float) -> ComputedTorquePID:
+    def for_robot(
+        cls,
+        robot: Robot,
+        dt: float,
+        *,
+        omega_scale: float = 1.0,
+        ki_scale: float = 1.0,
+        **design_options: float,
+    ) -> ComputedTorquePID:
         """Poles at -omega_i (triple): kp = 3 omega^2, kd = 3 omega, ki = omega^3.
 
         omega_i from :func:`~ftc_pin.control.workspace.design`; the integral is
         clamped to half the effort limit's acceleration, ki I <= 0.5 tau_max / h_max.
+        ``omega_scale`` scales omega, ``ki_scale`` the integral gain.
         """
         d = design(robot, dt, **design_options)
-        w = d.omega
+        w = d.omega * omega_scale
         ilim = 0.5 * d.effort / np.asarray(d.stats.h_max)
         gains = PIDGains(
             kp=tuple(map(float, 3 * w**2)),
             kd=tuple(map(float, 3 * w)),
-            ki=tuple(map(float, w**3)),
+            ki=tuple(map(float, ki_scale * w**3)),
             i_limit=tuple(map(float, ilim)),
             name="for_robot",
         )

@@ -33,12 +33,17 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ControllerKind:
-    """A controller class, its gains class, its named presets and its option names."""
+    """A controller class, its gains class, its named presets and its option names.
+
+    ``scales``: the keyword arguments of its ``for_robot`` beyond the design
+    options, the dimensionless factors a tuner searches (``omega_scale``, ...).
+    """
 
     cls: type[Controller]
     gains: type
     presets: Mapping[str, Callable[[], object]]
     options: tuple[str, ...]
+    scales: tuple[str, ...] = ()
 
 
 _DSMC_PRESETS = {
@@ -50,24 +55,34 @@ _DSMC_PRESETS = {
 }
 _DSMC_OPTIONS = tuple(f.name for f in fields(DSMCOptions) if f.name != "adapt") + ("backend",)
 
+_DSMC_SCALES = ("law", "omega_scale", "rho_scale", "beta", "K0_fraction", "layer_scale")
+
 #: every controller kind a spec may name
 CONTROLLER_KINDS: Mapping[str, ControllerKind] = {
-    "adaptive_dsmc": ControllerKind(AdaptiveDSMC, DSMCGains, _DSMC_PRESETS, _DSMC_OPTIONS),
-    "fixed_dsmc": ControllerKind(FixedDSMC, DSMCGains, _DSMC_PRESETS, _DSMC_OPTIONS),
+    "adaptive_dsmc": ControllerKind(
+        AdaptiveDSMC, DSMCGains, _DSMC_PRESETS, _DSMC_OPTIONS, _DSMC_SCALES
+    ),
+    "fixed_dsmc": ControllerKind(FixedDSMC, DSMCGains, _DSMC_PRESETS, _DSMC_OPTIONS, _DSMC_SCALES),
     "computed_torque": ControllerKind(
         ComputedTorquePD,
         CTCGains,
         {"two_link": CTCGains.two_link, "panda": CTCGains.panda},
         ("clip_to_effort",),
+        ("omega_scale", "zeta"),
     ),
     "sliding_mode": ControllerKind(
         SlidingModeControl,
         SMCGains,
         {"two_link": SMCGains.two_link, "panda": SMCGains.panda},
         ("clip_to_effort",),
+        ("omega_scale", "layer_scale"),
     ),
-    "computed_torque_pid": ControllerKind(ComputedTorquePID, PIDGains, {}, ("clip_to_effort",)),
-    "super_twisting": ControllerKind(SuperTwistingSMC, STAGains, {}, ("clip_to_effort",)),
+    "computed_torque_pid": ControllerKind(
+        ComputedTorquePID, PIDGains, {}, ("clip_to_effort",), ("omega_scale", "ki_scale")
+    ),
+    "super_twisting": ControllerKind(
+        SuperTwistingSMC, STAGains, {}, ("clip_to_effort",), ("omega_scale", "L_scale")
+    ),
 }
 
 
@@ -121,7 +136,7 @@ def check_options(kind: str, options: Mapping[str, Any], *, for_robot: bool = Fa
     k = _kind(kind)
     valid = k.options
     if for_robot:
-        valid = DESIGN_OPTIONS + (("law",) if k.gains is DSMCGains else ())
+        valid = DESIGN_OPTIONS + k.scales
     unknown = sorted(set(options) - set(valid))
     if unknown:
         raise GainError(f"options.{unknown[0]}", options[unknown[0]], f"one of {', '.join(valid)}")

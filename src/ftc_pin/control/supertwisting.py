@@ -80,14 +80,25 @@ class SuperTwistingSMC(_ModelBased):
         return f"SuperTwistingSMC(robot={self.robot.name!r}, gains={self.gains!r}, dt={self.dt})"
 
     @classmethod
-    def for_robot(cls, robot: Robot, dt: float, **design_options: float) -> SuperTwistingSMC:
+    def for_robot(
+        cls,
+        robot: Robot,
+        dt: float,
+        *,
+        omega_scale: float = 1.0,
+        L_scale: float = 1.0,
+        **design_options: float,
+    ) -> SuperTwistingSMC:
         """l_i = omega_i, and L_i = omega_i m_i k_i (the robust torque's acceleration,
         changing at the loop's bandwidth): k1 = 1.5 sqrt(L), k2 = 1.1 L, w_max = 2 max L.
         """
         d = design(robot, dt, **design_options)
-        L = d.omega * np.asarray(d.stats.minv_max) * d.robust
+        w = d.omega * omega_scale
+        L = w * np.asarray(d.stats.minv_max) * d.robust
+        if L_scale != 1.0:
+            L = L_scale * L
         gains = STAGains(
-            l=tuple(map(float, d.omega)),
+            l=tuple(map(float, w)),
             k1=tuple(map(float, 1.5 * np.sqrt(L))),
             k2=tuple(map(float, 1.1 * L)),
             w_max=float(2.0 * L.max()),

@@ -5,8 +5,10 @@ law with the momentum observer's residual fed forward
 (:class:`~ftc_pin.active.ObserverCompensated`), its bandwidth K_O one
 more tuned parameter.
 
-Every family starts from the same derivation (:func:`ftc_pin.control.workspace.design`)
-and exposes a few dimensionless scale factors, so that every controller gets
+Every family is a kind of the one controller registry
+(:mod:`ftc_pin.control.registry`) built by its ``for_robot`` design
+(:func:`ftc_pin.control.workspace.design`), whose dimensionless scale factors
+the tuner searches, so that every controller gets
 the same kind of search: a box of the same number of decades around its
 ``for_robot`` point, searched with the same budget by the same optimiser.
 ``params = {}`` is the ``for_robot`` configuration itself.
@@ -14,19 +16,12 @@ the same kind of search: a box of the same number of decades around its
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-
-import numpy as np
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 from ...active import ObserverCompensated
 from ...control.base import Controller
-from ...control.baselines import ComputedTorquePD, CTCGains, SlidingModeControl, SMCGains
-from ...control.dsmc import AdaptiveDSMC
-from ...control.gains import DSMCGains
-from ...control.pid import ComputedTorquePID, PIDGains
-from ...control.supertwisting import STAGains, SuperTwistingSMC
-from ...control.workspace import Design, design
+from ...control.registry import build_controller
 from ...exceptions import GainError
 from ...plant.actuators import Actuators
 from ...robot.model import Robot
@@ -39,11 +34,22 @@ Space = Mapping[str, tuple[float, float, float]]
 
 @dataclass(frozen=True)
 class Family:
-    """A controller family: its name, kind, parameter box and constructor."""
+    """A controller family: a registry kind's ``for_robot`` design, and the box its scales span.
+
+    Attributes:
+        name: the family's name in the tables.
+        kind: the controller kind in :data:`~ftc_pin.control.registry.CONTROLLER_KINDS`.
+        space: the tuned parameters, by their names in the stored presets.
+        options: each parameter's ``for_robot`` keyword (the observer's ``K_O`` has none).
+        fixed: further ``for_robot`` options (the DSMC's ``law``).
+        passive_ftc: a law designed to tolerate faults; active: the observer fed forward.
+    """
 
     name: str
+    kind: str
     space: Space
-    build: Callable[[Robot, float, Design, Mapping[str, float]], Controller]
+    options: Mapping[str, str]
+    fixed: Mapping[str, object] = field(default_factory=dict)
     passive_ftc: bool = False
     active: bool = False
 
@@ -67,74 +73,14 @@ class Family:
         unknown = sorted(set(p) - set(self.space))
         if unknown:
             raise GainError(f"params.{unknown[0]}", p[unknown[0]], f"one of {list(self.space)}")
-        ctrl = self.build(robot, dt, design(robot, dt, latency=latency), p)
+        opts = {self.options[k]: float(v) for k, v in p.items() if k in self.options}
+        opts.update(self.fixed)
+        if latency:
+            opts["latency"] = latency
+        ctrl = build_controller(self.kind, robot, dt, "for_robot", opts)
         if self.active:
             ctrl = ObserverCompensated(ctrl, p["K_O"], drive=drive)
         return ctrl
-
-
-def _t(x: np.ndarray) -> tuple[float, ...]:
-    return tuple(float(v) for v in x)
-
-
-def _pd(robot, dt, d, p):
-    w = d.omega * p["omega"]
-    gains = CTCGains(kp=_t(w**2), kd=_t(2 * p["zeta"] * w), name="bench")
-    return ComputedTorquePD(robot, gains, dt, clip_to_effort=True)
-
-
-def _pid(robot, dt, d, p):
-    w = d.omega * p["omega"]
-    ilim = 0.5 * d.effort / np.asarray(d.stats.h_max)
-    gains = PIDGains(
-        kp=_t(3 * w**2), kd=_t(3 * w), ki=_t(p["ki"] * w**3), i_limit=_t(ilim), name="bench"
-    )
-    return ComputedTorquePID(robot, gains, dt, clip_to_effort=True)
-
-
-def _smc(robot, dt, d, p):
-    k = p["robust"] * d.effort
-    phi = p["layer"] * 2.0 * dt * np.asarray(d.stats.minv_max) * k
-    gains = SMCGains(l=_t(d.omega * p["omega"]), k=_t(k), phi=_t(phi), name="bench")
-    return SlidingModeControl(robot, gains, dt, clip_to_effort=True)
-
-
-def _sta(robot, dt, d, p):
-    w = d.omega * p["omega"]
-    L = p["L"] * w * np.asarray(d.stats.minv_max) * 0.1 * d.effort
-    gains = STAGains(
-        l=_t(w), k1=_t(1.5 * np.sqrt(L)), k2=_t(1.1 * L), w_max=float(2 * L.max()), name="bench"
-    )
-    return SuperTwistingSMC(robot, gains, dt, clip_to_effort=True)
-
-
-def _dsmc(law: str):
-    def build(robot, dt, d, p):
-        lw = d.omega * p["omega"]
-        w = float(np.median(lw))
-        gains = DSMCGains(
-            l=_t(lw),
-            rho1=p["rho"] * 0.5 * w,
-            rho2=p["rho"] * 0.6 * w,
-            mu=0.5,
-            beta=p["beta"],
-            eps=0.1,
-            lambda1=0.05,
-            lambda2=0.05,
-            K0=p["K0"] * float(np.median(d.effort)),
-            name="bench",
-        )
-        return AdaptiveDSMC(
-            robot,
-            gains,
-            dt,
-            law=law,  # type: ignore[arg-type]
-            boundary_layer="auto",
-            layer_scale=p["layer"],
-            clip_to_effort=True,
-        )
-
-    return build
 
 
 _OMEGA = (0.25, 4.0, 1.0)
@@ -146,45 +92,70 @@ _DSMC_SPACE = {
     "K0": (1e-4, 0.05, 0.005),
     "layer": (1.0, 8.0, 2.0),
 }
+_PD = {"omega": "omega_scale", "zeta": "zeta"}
+_PID = {"omega": "omega_scale", "ki": "ki_scale"}
+_DSMC = {
+    "omega": "omega_scale",
+    "rho": "rho_scale",
+    "beta": "beta",
+    "K0": "K0_fraction",
+    "layer": "layer_scale",
+}
 
 #: every family of the benchmark, by name
 FAMILIES: Mapping[str, Family] = {
-    "CTC-PD": Family("CTC-PD", {"omega": _OMEGA, "zeta": (0.5, 2.0, 1.0)}, _pd),
-    "CTC-PID": Family("CTC-PID", {"omega": _OMEGA, "ki": (0.05, 2.0, 1.0)}, _pid),
+    "CTC-PD": Family("CTC-PD", "computed_torque", {"omega": _OMEGA, "zeta": (0.5, 2.0, 1.0)}, _PD),
+    "CTC-PID": Family(
+        "CTC-PID", "computed_torque_pid", {"omega": _OMEGA, "ki": (0.05, 2.0, 1.0)}, _PID
+    ),
     "SMC": Family(
         "SMC",
+        "sliding_mode",
         {"omega": _OMEGA, "robust": (0.01, 0.5, 0.1), "layer": (0.5, 8.0, 1.0)},
-        _smc,
+        {"omega": "omega_scale", "robust": "robust_fraction", "layer": "layer_scale"},
     ),
-    "super-twisting": Family("super-twisting", {"omega": _OMEGA, "L": (0.1, 10.0, 1.0)}, _sta),
+    "super-twisting": Family(
+        "super-twisting",
+        "super_twisting",
+        {"omega": _OMEGA, "L": (0.1, 10.0, 1.0)},
+        {"omega": "omega_scale", "L": "L_scale"},
+    ),
     "DSMC paper law": Family(
         "DSMC paper law",
+        "adaptive_dsmc",
         _DSMC_SPACE,
-        _dsmc("paper"),
+        _DSMC,
+        {"law": "paper"},
         passive_ftc=True,
     ),
     "DSMC per joint": Family(
         "DSMC per joint",
+        "adaptive_dsmc",
         _DSMC_SPACE,
-        _dsmc("per_joint"),
+        _DSMC,
+        {"law": "per_joint"},
         passive_ftc=True,
     ),
     "CTC-PD + observer": Family(
         "CTC-PD + observer",
+        "computed_torque",
         {"omega": _OMEGA, "zeta": (0.5, 2.0, 1.0), "K_O": _KO},
-        _pd,
+        _PD,
         active=True,
     ),
     "CTC-PID + observer": Family(
         "CTC-PID + observer",
+        "computed_torque_pid",
         {"omega": _OMEGA, "ki": (0.05, 2.0, 1.0), "K_O": _KO},
-        _pid,
+        _PID,
         active=True,
     ),
     "DSMC per joint + observer": Family(
         "DSMC per joint + observer",
+        "adaptive_dsmc",
         {**_DSMC_SPACE, "K_O": _KO},
-        _dsmc("per_joint"),
+        _DSMC,
+        {"law": "per_joint"},
         passive_ftc=True,
         active=True,
     ),
