@@ -113,6 +113,31 @@ def bench_ticks() -> dict:
     return out
 
 
+def bench_pause() -> dict:
+    """The same tick back to back and with a 0.7 ms sleep between ticks (as on a robot)."""
+    import time
+
+    robot = load_robot("panda")
+    ref = MinimumJerkPath(PANDA_WAYPOINTS, 1.5)
+    steps = 2000
+    q_ref, v_ref, _ = ref.sample(np.arange(steps + 1) * DT)
+    meas = [Measurement(k, k * DT, q_ref[k] + 0.01, v_ref[k]) for k in range(steps + 1)]
+    out = {}
+    for pause in (0.0, 0.0007):
+        ctrl = ObserverCompensated(ComputedTorquePD.for_robot(robot, DT), 30.0)
+        loop = ControlLoop(ctrl, ref, steps)
+        loop.reset()
+        for m in meas[:50]:
+            loop.step(m)
+        loop.reset()
+        for m in meas[:steps]:
+            loop.step(m)
+            if pause:
+                time.sleep(pause)
+        out[f"pause_{pause * 1e3:g}ms_p50_us"] = float(np.median(loop._TICK[:steps]) * 1e6)
+    return out
+
+
 def bench_latency(seconds: float) -> dict:
     from ftc_pin.backends.franky_sim import FrankySim, franky_sim_model
 
@@ -162,6 +187,12 @@ def main() -> None:
     for name, r in res["ticks"].items():
         if isinstance(r, dict):
             print(f"| {name} | {r['tick_us']:.1f} | {r['ratio']:.2f} |")
+    res["pause"] = bench_pause()
+    print(
+        "CTC-PD + observer tick, median: back to back "
+        f"{res['pause']['pause_0ms_p50_us']:.0f} us, with a 0.7 ms sleep between ticks "
+        f"{res['pause']['pause_0.7ms_p50_us']:.0f} us"
+    )
     if not args.no_robot:
         res["latency"] = bench_latency(args.seconds)
         print(f"\nlatency over {args.seconds:g} s at 1 kHz against franky-sim (FR3 model):")

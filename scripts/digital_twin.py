@@ -100,13 +100,21 @@ def main() -> None:
     t0 = time.time()
     with FrankySim() as sim:
         robot = FrankaRobot(sim.address, fr3)
-        q0 = robot.current_position()
-        ref = MinimumJerkPath([q0, q0 + STROKE, q0, q0 + STROKE, q0], 1.5)
+
+        def stroke():  # from where the robot is now, at rest (a stopped run leaves it moving)
+            for _ in range(5000):
+                if np.abs(robot.connect().read_once().dq).max() < 1e-4:
+                    break
+                time.sleep(0.002)
+            q0 = robot.current_position()
+            return MinimumJerkPath([q0, q0 + STROKE, q0, q0 + STROKE, q0], 1.5)
+
         for name, make in controllers(fr3).items():
+            ref = stroke()
             real = run(robot, make(), ref, duration=DURATION, faults=[FAULT], safety=record)
-            enforced = run(robot, make(), ref, duration=DURATION, faults=[FAULT])
+            enforced = run(robot, make(), stroke(), duration=DURATION, faults=[FAULT])
             no_rotors = run(
-                robot, controllers(bare)[name](), ref, duration=DURATION, faults=[FAULT]
+                robot, controllers(bare)[name](), stroke(), duration=DURATION, faults=[FAULT]
             )
             kw = dict(duration=DURATION, dt=DT, q0=real.q[0], command_faults=[FAULT])
             routes = {

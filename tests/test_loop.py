@@ -193,3 +193,36 @@ def test_a_periodic_reference_keeps_its_period_in_the_log(two_link, tmp_path):
     assert back.torque_reconvergence_time(1, start=0.0) == res.torque_reconvergence_time(
         1, start=0.0
     )
+
+
+def test_run_on_the_simulated_robot_is_simulate(panda, path):
+    """ftc_pin.run drives any backend with the same loop: on SimulatedRobot it is simulate."""
+    from ftc_pin import run
+
+    q0, v0, _ = path.evaluate(0.0)
+    kw = dict(q0=q0, v0=v0)
+    ref = simulate(
+        panda, ComputedTorquePD.for_robot(panda, 1e-3), path, duration=0.5, dt=1e-3, **kw
+    )
+    sim = SimulatedRobot(panda, 1e-3, 500, **kw)
+    mine = run(
+        sim,
+        ComputedTorquePD.for_robot(panda, 1e-3),
+        path,
+        duration=0.5,
+        safety=SafetyLimits.record_only(),
+        freeze_gc=False,
+    )
+    _same(ref, mine)
+    assert mine.meta["source"] == "simulated panda"
+
+
+def test_run_refuses_a_reference_that_starts_away_from_the_robot(panda, path):
+    from ftc_pin import run
+
+    q0, _, _ = path.evaluate(0.0)
+    away = q0.copy()
+    away[2] += 0.2
+    sim = SimulatedRobot(panda, 1e-3, 100, q0=away)
+    with pytest.raises(FaultError, match=r"starts 0.200 rad from where .* on panda_joint3"):
+        run(sim, ComputedTorquePD.for_robot(panda, 1e-3), path, duration=0.1)

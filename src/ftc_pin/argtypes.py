@@ -1,10 +1,13 @@
-"""Value types of the ``ftc-pin`` command-line arguments, shared by every subcommand."""
+"""Value types of the ``ftc-pin`` arguments and checks of output paths, for every subcommand."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-__all__ = ["positive_float", "positive_int"]
+from .exceptions import FtcPinError
+
+__all__ = ["check_out_dir", "check_out_file", "positive_float", "positive_int", "why"]
 
 
 def positive_int(text: str) -> int:
@@ -25,3 +28,68 @@ def positive_float(text: str) -> float:
     if not (x > 0 and x < float("inf")):
         raise argparse.ArgumentTypeError(f"{text}: expected a finite number > 0")
     return x
+
+
+def why(exc: OSError) -> str:
+    """What an OS error says, in a few words."""
+    return exc.strerror or type(exc).__name__
+
+
+def check_out_dir(out: str, flag: str = "--out") -> None:
+    """Fail before any work if ``out`` cannot be a folder we write into.
+
+    The folder may not exist yet (it is created), but its parent must.
+    """
+    p = Path(out)
+    if p.exists():
+        if not p.is_dir():
+            raise FtcPinError(f"{flag} {out}: exists and is not a folder; give a folder")
+        _probe_folder(p, f"{flag} {out}")
+        return
+    parent = p.absolute().parent
+    if not parent.exists():
+        raise FtcPinError(f"{flag} {out}: the folder {parent} does not exist; create it first")
+    if not parent.is_dir():
+        raise FtcPinError(f"{flag} {out}: {parent} is not a folder")
+    _probe_folder(parent, f"{flag} {out}")
+
+
+def check_out_file(
+    out: str, flag: str, example: str = "replay.html", *, make_parents: bool = False
+) -> None:
+    """Fail before any work if ``out`` cannot be a file we (over)write.
+
+    With ``make_parents``, missing folders above it are allowed (they are created).
+    """
+    p = Path(out)
+    if out.endswith("/") or p.is_dir():
+        raise FtcPinError(f"{flag} {out}: is a folder; give a file name such as {p / example}")
+    parent = p.absolute().parent
+    if make_parents:
+        while not parent.exists() and parent != parent.parent:
+            if parent.is_symlink():
+                break
+            parent = parent.parent
+    if not parent.exists():
+        raise FtcPinError(f"{flag} {out}: the folder {parent} does not exist; create it first")
+    if not parent.is_dir():
+        raise FtcPinError(f"{flag} {out}: {parent} is not a folder")
+    if p.exists():
+        try:
+            with open(p, "r+b"):  # opens for writing without truncating
+                pass
+        except OSError as exc:
+            raise FtcPinError(f"{flag} {out}: cannot write this file ({why(exc)})") from None
+    else:
+        _probe_folder(parent, f"{flag} {out}")
+
+
+def _probe_folder(folder: Path, what: str) -> None:
+    """Create and remove a file in ``folder``: the one sure test that we may write there."""
+    import tempfile
+
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".ftc-pin-probe-"):
+            pass
+    except OSError as exc:
+        raise FtcPinError(f"{what}: cannot write in {folder} ({why(exc)})") from None

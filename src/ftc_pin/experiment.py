@@ -75,6 +75,7 @@ def run(
     log: str | Path | None = None,
     progress: bool | None = None,
     freeze_gc: bool = True,
+    start_tolerance: float = 0.05,
 ) -> SimulationResult:
     """Run ``controller`` on ``backend`` for ``duration`` seconds and return the result.
 
@@ -94,6 +95,9 @@ def run(
         log: save the run here (Parquet), also when it ends early.
         progress: show a progress bar (None: only on a terminal).
         freeze_gc: freeze and disable the garbage collector during the loop.
+        start_tolerance: the largest gap [rad] between the reference's start and
+            where the robot is; a larger one is refused before anything is sent
+            (the controller would jump to the reference).
 
     Raises:
         ReflexError: the robot stopped the motion with a reflex (after saving ``log``).
@@ -122,6 +126,16 @@ def run(
         record_measured=True,
         target=target,
     )
+    now = backend.current_position()
+    if now is not None:
+        gap = np.abs(np.asarray(reference.evaluate(0.0)[0], dtype=float) - now)
+        if np.any(gap > start_tolerance):
+            i = int(np.argmax(gap))
+            raise FaultError(
+                f"the reference starts {gap[i]:.3f} rad from where {backend.name} is on "
+                f"{model.joint_names[i]} (q = {now[i]:.4f} rad; start_tolerance = "
+                f"{start_tolerance} rad): start it at backend.current_position()"
+            )
     _warm_up(controller, reference)
     address = getattr(backend, "address", backend.name)
 

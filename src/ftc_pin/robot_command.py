@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .argtypes import positive_float
+from .argtypes import check_out_file, positive_float
 from .exceptions import FtcPinError
 
 __all__ = ["add_parser"]
@@ -131,12 +131,11 @@ def _run(args: argparse.Namespace) -> int:
     from . import run
     from .active import ObserverCompensated
     from .backends.franka import FrankaRobot, is_loopback
-    from .cli import _check_out_file
     from .control.registry import build_controller
     from .robot.loading import load_robot
     from .runtime.safety import SafetyLimits
 
-    _check_out_file(args.out, "--out", "run.parquet")
+    check_out_file(args.out, "--out", "run.parquet")
     simulated = args.address in SIMULATORS
     if not simulated and not is_loopback(args.address) and not args.i_mean_it:
         limits = SafetyLimits()

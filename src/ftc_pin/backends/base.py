@@ -86,6 +86,10 @@ class RobotBackend(ABC):
     def stop(self) -> None:
         """End the motion safely now (after a trip or an error); idempotent."""
 
+    def current_position(self) -> np.ndarray | None:
+        """The joint positions now, in the model's order [rad], before a run (None: unknown)."""
+        return None
+
     def close(self) -> None:  # noqa: B027 (optional: most backends hold nothing to release)
         """Release the connection or the engine (the runner calls it in every case)."""
 

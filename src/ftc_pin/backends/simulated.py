@@ -196,6 +196,9 @@ class SimulatedRobot(RobotBackend):
         self._SAT = np.zeros((N1, n), dtype=bool)
         self._RATE = np.zeros((N1, n), dtype=bool)
 
+    def current_position(self) -> np.ndarray:
+        return self._q0.copy()
+
     def start(self) -> None:
         """Back to q0, v0 and fresh drive and sensor states."""
         self._q, self._v, self._k = self._q0, self._v0, 0

@@ -278,15 +278,8 @@ class AdaptiveDSMC(Controller):
             name="for_robot",
         )
         clip = bool(np.all(np.isfinite(robot.effort_limit)))
-        return cls(
-            robot,
-            gains,
-            dt,
-            law=law,
-            boundary_layer="auto",
-            layer_scale=layer_scale,
-            clip_to_effort=clip,
-        )
+        opts = {"boundary_layer": "auto", "layer_scale": layer_scale, "clip_to_effort": clip}
+        return cls(robot, gains, dt, law=law, **opts)  # type: ignore[arg-type]
 
     def __reduce__(self):
         """Pickle as its constructor's arguments (the Pinocchio data is rebuilt)."""
