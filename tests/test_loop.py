@@ -226,3 +226,44 @@ def test_run_refuses_a_reference_that_starts_away_from_the_robot(panda, path):
     sim = SimulatedRobot(panda, 1e-3, 100, q0=away)
     with pytest.raises(FaultError, match=r"starts 0.200 rad from where .* on panda_joint3"):
         run(sim, ComputedTorquePD.for_robot(panda, 1e-3), path, duration=0.1)
+
+
+def test_a_stage_of_ones_own_reaches_the_result(panda, path):
+    """A new actuation stage is one class; what it flags lands in the result, the loop untouched."""
+    from ftc_pin import run
+    from ftc_pin.plant.stages import ActuationStage, MeasurementStage
+
+    class Deadband(ActuationStage):
+        """Torques under 0.5 N m do not move the joint (flags 'deadband')."""
+
+        records = ("deadband",)
+
+        def step(self, t, u):
+            small = np.abs(u) < 0.5
+            self.flags = {"deadband": small}
+            return np.where(small, 0.0, u)
+
+    class Offset(MeasurementStage):
+        def step(self, t, q, v):
+            q[0] += 0.001
+            return q, v
+
+    q0, v0, _ = path.evaluate(0.0)
+    sim = SimulatedRobot(
+        panda, 1e-3, 300, q0=q0, v0=v0, actuation_stages=[Deadband()], measurement_stages=[Offset()]
+    )
+    res = run(
+        sim,
+        ComputedTorquePD.for_robot(panda, 1e-3),
+        path,
+        duration=0.3,
+        safety=SafetyLimits.record_only(),
+        freeze_gc=False,
+    )
+    flags = res.extras["deadband"]
+    assert flags.shape == (301, 7) and flags.any()
+    np.testing.assert_array_equal(res.tau_applied[flags], 0.0)
+    np.testing.assert_array_equal(res.tau_applied[~flags], res.tau_cmd[~flags])
+    np.testing.assert_allclose(res.q_meas[:, 0] - res.q[:, 0], 0.001, atol=1e-15)
+    with pytest.raises(Exception, match="ActuationStage objects"):
+        SimulatedRobot(panda, 1e-3, 10, q0=q0, actuation_stages=[object()])

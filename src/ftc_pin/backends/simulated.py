@@ -25,10 +25,11 @@ from ..disturbances import Disturbance
 from ..exceptions import DivergenceError, FaultError, FtcPinError, GainError
 from ..faults.actuator import ActuatorFault
 from ..faults.sensor import SensorFault
-from ..plant.actuators import ActuatorChain, Actuators
+from ..plant.actuators import Actuators, drive_stages
 from ..plant.engine import ENGINES, Engine, PinocchioEngine
 from ..plant.integrators import INTEGRATORS, Integrator
-from ..plant.sensors import SensorChain, Sensors
+from ..plant.sensors import Sensors, sensor_stages
+from ..plant.stages import ActuationStage, ActuatorFaults, JointLock, MeasurementStage
 from ..robot.model import Robot
 from .base import Measurement, RobotBackend
 
@@ -99,6 +100,9 @@ class SimulatedRobot(RobotBackend):
         integrator, substeps, engine: the plant engine's settings.
         actuators, sensors: the drive and sensor stages (default: ideal).
         max_velocity: ||v|| above which the run counts as diverged [rad/s].
+        actuation_stages, measurement_stages: stages of your own
+            (:mod:`ftc_pin.plant.stages`), run after the built-in ones of each path;
+            the flags a stage records reach the result (``extras`` for a new name).
     """
 
     kind = "simulated"
@@ -121,6 +125,8 @@ class SimulatedRobot(RobotBackend):
         actuators: Actuators | None = None,
         sensors: Sensors | None = None,
         max_velocity: float | None = None,
+        actuation_stages: Sequence[ActuationStage] = (),
+        measurement_stages: Sequence[MeasurementStage] = (),
     ) -> None:
         if not isinstance(robot, Robot):
             raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
@@ -168,16 +174,33 @@ class SimulatedRobot(RobotBackend):
                 UserWarning,
                 stacklevel=3,
             )
-        self._chain_args = None
-        if actuators is not None and (not actuators.ideal or self._holders):
-            self._chain_args = (actuators, n, dt, plant.effort_limit)
-        elif self._holders:
-            self._chain_args = (Actuators(), n, dt, plant.effort_limit)
-        self._sensed = sensed
-        self._reads = (sensors is not None and not sensors.ideal) or bool(sensed)
+        # the actuation path: the drive's stages (with the dropouts), the faults, the locks
+        drive = actuators or Actuators()
+        stages: list[ActuationStage] = []
+        if not drive.ideal or self._holders:
+            stages += drive_stages(drive, n, dt, plant.effort_limit, self._holders or None)
+        if bound:
+            stages.append(ActuatorFaults(n, bound))
+        if self._lockers:
+            stages.append(JointLock(n, self._lockers))
+        for st in actuation_stages:
+            if not isinstance(st, ActuationStage):
+                raise GainError("actuation_stages", st, "ActuationStage objects")
+            stages.append(st)
+        #: the stages on the actuation path, in order (:mod:`ftc_pin.plant.stages`)
+        self.actuation = tuple(stages)
+        self._lock_stages = tuple(s for s in stages if isinstance(s, JointLock))
+        # the measurement path
+        reads = (sensors is not None and not sensors.ideal) or bool(sensed)
+        #: the stages on the measurement path, in order
+        measured = list(sensor_stages(sensors or Sensors(), sensed, n, dt)) if reads else []
+        for st in measurement_stages:
+            if not isinstance(st, MeasurementStage):
+                raise GainError("measurement_stages", st, "MeasurementStage objects")
+            measured.append(st)
+        self.measurement = tuple(measured)
         #: whether read() returns the true state itself (ideal sensors, no sensor fault)
-        self.measures_truth = not self._reads
-        self._sensors = sensors
+        self.measures_truth = not self.measurement
         self.engine = _make_engine(engine, plant, disturbance, substeps, integrator)
         if isinstance(self.engine, PinocchioEngine):
             self.engine.check_step(self._q0, dt)
@@ -192,9 +215,12 @@ class SimulatedRobot(RobotBackend):
         self._Q = np.empty((N1, n))
         self._V = np.empty((N1, n))
         self._TA = np.empty((N1, n))
-        self._FA = np.zeros((N1, n), dtype=bool)
-        self._SAT = np.zeros((N1, n), dtype=bool)
-        self._RATE = np.zeros((N1, n), dtype=bool)
+        # what the stages record, by name: the result's fields or extras
+        names = {"fault_active", "saturated", "rate_limited"}
+        for st in self.actuation:
+            names.update(st.records)
+        self._flags = {name: np.zeros((N1, n), dtype=bool) for name in sorted(names)}
+        self._flagged = tuple(st for st in self.actuation if st.records)
 
     def current_position(self) -> np.ndarray:
         return self._q0.copy()
@@ -202,58 +228,46 @@ class SimulatedRobot(RobotBackend):
     def start(self) -> None:
         """Back to q0, v0 and fresh drive and sensor states."""
         self._q, self._v, self._k = self._q0, self._v0, 0
-        self._chain = None if self._chain_args is None else ActuatorChain(*self._chain_args)
-        self._reader = (
-            SensorChain(self._sensors or Sensors(), self._sensed, self.robot.nv, self.dt)
-            if self._reads
-            else None
-        )
-        self._FA[:] = False
+        for st in (*self.actuation, *self.measurement):
+            st.reset()
+        for arr in self._flags.values():
+            arr[:] = False
 
     def read(self) -> Measurement:
         k, q, v = self._k, self._q, self._v
         tk = k * self.dt
         self._Q[k] = q
         self._V[k] = v
-        if self._reader is not None:
-            q, v = self._reader.measure(tk, q, v)
+        if self.measurement:
+            q, v = q.copy(), v.copy()
+            for st in self.measurement:
+                q, v = st.step(tk, q, v)
         return Measurement(k, tk, q, v)
 
     def write(self, tau: np.ndarray, *, last: bool = False) -> None:
         k = self._k
         tk = k * self.dt
-        chain = self._chain
-        if chain is not None:
-            hold = None
-            if self._holders:
-                hold = np.zeros(self.robot.nv, dtype=bool)
-                for f, i in self._holders:
-                    if f.holds(tk):
-                        hold[i] = True
-                        self._FA[k, i] = True
-            tau_a = chain.step(tau, hold)
-            self._SAT[k] = chain.saturated
-            self._RATE[k] = chain.rate_limited
-        else:
+        tau_a = tau
+        for st in self.actuation:
+            tau_a = st.step(tk, tau_a)
+        if tau_a is tau:
             tau_a = tau.copy()
-        for f, i in self._bound:
-            f.apply(tk, i, tau_a)
-            if f.active(tk):
-                self._FA[k, i] = True
+        for st in self._flagged:
+            for name in st.records:
+                row = self._flags[name][k]
+                row |= st.flags[name]
         self._TA[k] = tau_a
         if last:
             return
         v = self._v
         lock = None
-        if self._lockers:
-            mask = np.zeros(self.robot.nv, dtype=bool)
-            for f, i in self._lockers:
-                if f.locks(tk):
-                    mask[i] = True
-            if mask.any():
-                lock = mask
-                v = v.copy()
-                v[mask] = 0.0  # the joint is caught and held
+        for st in self._lock_stages:
+            mask = st.locks(tk)
+            if mask is not None:
+                lock = mask if lock is None else lock | mask
+        if lock is not None:
+            v = v.copy()
+            v[lock] = 0.0  # the joint is caught and held
         q, v = self.engine.advance(tk, self._q, v, tau_a, self.dt, lock)
         if not (v @ v < self._vmax2 and q @ q < self._qmax2):  # also False for NaN
             names = self.joint_names
@@ -270,14 +284,7 @@ class SimulatedRobot(RobotBackend):
         self.engine.close()
 
     def signals(self, rows: int) -> dict[str, np.ndarray]:
-        out = {
-            "q": self._Q,
-            "v": self._V,
-            "tau_applied": self._TA,
-            "fault_active": self._FA,
-            "saturated": self._SAT,
-            "rate_limited": self._RATE,
-        }
+        out = {"q": self._Q, "v": self._V, "tau_applied": self._TA, **self._flags}
         if rows < self.steps + 1:
             out = {key: arr[:rows] for key, arr in out.items()}
         return out

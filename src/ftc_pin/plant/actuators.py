@@ -26,14 +26,17 @@ the faults' map of the command, bit for bit as without actuators.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from ..exceptions import GainError
+from ..faults.actuator import ActuatorFault
+from .stages import ActuationStage, CommandDelay, CommandHold, Lag, RateLimit, Saturation
 
-__all__ = ["ActuatorChain", "Actuators"]
+__all__ = ["ActuatorChain", "Actuators", "drive_stages"]
 
 
 def _nonneg_vector(name: str, value: object, unit: str) -> float | tuple[float, ...] | None:
@@ -122,8 +125,41 @@ def _per_joint(name: str, value: float | tuple[float, ...], n: int) -> np.ndarra
     return np.array(arr, dtype=float)
 
 
+def drive_stages(
+    actuators: Actuators,
+    n: int,
+    dt: float,
+    urdf_effort: np.ndarray,
+    holders: Sequence[tuple[ActuatorFault, int]] | None = None,
+) -> list[ActuationStage]:
+    """The drive's stages in order (module docstring), one per file in :mod:`ftc_pin.plant.stages`.
+
+    ``holders``: the command dropouts, bound to joints; None leaves the hold stage
+    out (``()`` keeps one, for :class:`ActuatorChain`'s ``hold`` argument).
+    """
+    a = actuators
+    stages: list[ActuationStage] = []
+    delay_steps = whole_periods("actuators.delay", a.delay, dt)
+    if delay_steps:
+        stages.append(CommandDelay(delay_steps))
+    if holders is not None:
+        stages.append(CommandHold(n, holders))
+    if a.rate_limit is not None:
+        stages.append(RateLimit(_per_joint("rate_limit", a.rate_limit, n) * dt))
+    tc = None if not a.time_constant else _per_joint("time_constant", a.time_constant, n)
+    if tc is not None:
+        with np.errstate(divide="ignore"):
+            alpha = np.where(tc > 0.0, -np.expm1(-dt / np.where(tc > 0, tc, 1.0)), 1.0)
+        stages.append(Lag(alpha))
+    if a.effort_limit == "urdf":
+        stages.append(Saturation(np.asarray(urdf_effort, dtype=float).copy()))
+    elif a.effort_limit is not None:
+        stages.append(Saturation(_per_joint("actuators.effort_limit", a.effort_limit, n)))
+    return stages
+
+
 class ActuatorChain:
-    """The running state of :class:`Actuators` for one simulation (made by ``simulate``).
+    """The drive's stages as one object, with a hold mask given per call (the observer's model).
 
     Args:
         actuators: the configuration.
@@ -133,26 +169,9 @@ class ActuatorChain:
     """
 
     def __init__(self, actuators: Actuators, n: int, dt: float, urdf_effort: np.ndarray) -> None:
-        a = actuators
         self.n = n
-        self.delay_steps = whole_periods("actuators.delay", a.delay, dt)
-        if a.effort_limit == "urdf":
-            lim = np.asarray(urdf_effort, dtype=float).copy()
-        elif a.effort_limit is None:
-            lim = None
-        else:
-            lim = _per_joint("actuators.effort_limit", a.effort_limit, n)
-        self.limit = lim
-        self.rate = None if a.rate_limit is None else _per_joint("rate_limit", a.rate_limit, n) * dt
-        tc = None if not a.time_constant else _per_joint("time_constant", a.time_constant, n)
-        self.alpha = None
-        if tc is not None:
-            with np.errstate(divide="ignore"):
-                self.alpha = np.where(tc > 0.0, -np.expm1(-dt / np.where(tc > 0, tc, 1.0)), 1.0)
-        self._line: list[np.ndarray] = []
-        self._last: np.ndarray | None = None  # last command the drive received
-        self._rated: np.ndarray | None = None
-        self._lagged: np.ndarray | None = None
+        self.stages = drive_stages(actuators, n, dt, urdf_effort, holders=())
+        self.delay_steps = whole_periods("actuators.delay", actuators.delay, dt)
         #: joints the saturation changed in the last period
         self.saturated = np.zeros(n, dtype=bool)
         #: joints the rate limit changed in the last period
@@ -169,28 +188,15 @@ class ActuatorChain:
         joints the saturation and the rate limit changed this period.
         """
         u = tau_cmd
-        if self.delay_steps:
-            if not self._line:
-                self._line = [tau_cmd.copy() for _ in range(self.delay_steps)]
-            self._line.append(tau_cmd.copy())
-            u = self._line.pop(0)
-        if hold is not None and self._last is not None:
-            u = np.where(hold, self._last, u)
-        self._last = u
-        if self.rate is not None:
-            prev = u if self._rated is None else self._rated
-            lo, hi = prev - self.rate, prev + self.rate
-            self.rate_limited = (u < lo) | (u > hi)
-            u = np.clip(u, lo, hi)
-            self._rated = u
-        if self.alpha is not None:
-            prev = u if self._lagged is None else self._lagged
-            u = prev + self.alpha * (u - prev)
-            self._lagged = u
-        if self.limit is not None:
-            self.saturated = np.abs(u) > self.limit
-            if self.saturated.any():
-                u = np.clip(u, -self.limit, self.limit)
+        for st in self.stages:
+            if isinstance(st, CommandHold):
+                u = st.apply(u, hold)
+                continue
+            u = st.step(0.0, u)
+            if isinstance(st, Saturation):
+                self.saturated = st.flags["saturated"]
+            elif isinstance(st, RateLimit):
+                self.rate_limited = st.flags["rate_limited"]
         # a copy: the caller applies the actuator faults in place, which must not reach
         # the stages' own state (the delay line, the rate limiter, the lag)
         return u.copy()

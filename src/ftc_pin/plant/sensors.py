@@ -31,10 +31,18 @@ from typing import Literal
 import numpy as np
 
 from ..exceptions import FaultError, GainError
-from ..faults.sensor import SensorDropout, SensorFault
+from ..faults.sensor import SensorFault
 from .actuators import _nonneg_vector, _per_joint, whole_periods
+from .stages import (
+    FiniteDifferenceVelocity,
+    MeasurementDelay,
+    MeasurementStage,
+    Quantisation,
+    SensorFaults,
+    SensorNoise,
+)
 
-__all__ = ["SensorChain", "Sensors"]
+__all__ = ["SensorChain", "Sensors", "sensor_stages"]
 
 Velocity = Literal["measured", "finite_difference"]
 
@@ -95,8 +103,47 @@ class Sensors:
         return zero and self.velocity == "measured" and self.delay == 0.0
 
 
+def sensor_stages(
+    sensors: Sensors, faults: Sequence[tuple[SensorFault, int]], n: int, dt: float
+) -> list[MeasurementStage]:
+    """The sensors' stages in order (module docstring), one per file in :mod:`ftc_pin.plant.stages`.
+
+    Args:
+        sensors: the configuration.
+        faults: sensor faults, bound to joint indices: ``(fault, index)`` pairs.
+        n: number of joints.
+        dt: control period [s].
+    """
+    s = sensors
+    for f, _ in faults:
+        if not isinstance(f, SensorFault):
+            raise FaultError(f"sensor faults must be SensorFault objects, got {f!r}")
+    delay_steps = whole_periods("sensors.delay", s.delay, dt)
+    qn = _per_joint("position_noise", s.position_noise, n)
+    vn = _per_joint("velocity_noise", s.velocity_noise, n)
+    res = _per_joint("resolution", s.resolution, n)
+    fd = s.velocity == "finite_difference"
+    if fd:
+        vn = np.zeros(n)  # the velocity is made from the positions: no noise of its own
+    stages: list[MeasurementStage] = []
+    if np.any(qn) or np.any(vn):
+        stages.append(SensorNoise(qn, vn, s.seed))
+    if np.any(res):
+        stages.append(Quantisation(res))
+    if fd:
+        alpha = 1.0
+        if s.velocity_cutoff is not None:
+            alpha = float(-np.expm1(-2.0 * math.pi * s.velocity_cutoff * dt))
+        stages.append(FiniteDifferenceVelocity(dt, alpha))
+    if faults:
+        stages.append(SensorFaults(faults))
+    if delay_steps:
+        stages.append(MeasurementDelay(delay_steps))
+    return stages
+
+
 class SensorChain:
-    """The running state of :class:`Sensors` and the sensor faults for one simulation.
+    """The sensors' stages as one object (:func:`sensor_stages`), for one simulation.
 
     Args:
         sensors: the configuration.
@@ -112,59 +159,13 @@ class SensorChain:
         n: int,
         dt: float,
     ) -> None:
-        s = sensors
         self.dt = dt
-        self.delay_steps = whole_periods("sensors.delay", s.delay, dt)
-        self._rng = np.random.default_rng(s.seed)
-        self._qn = _per_joint("position_noise", s.position_noise, n)
-        self._vn = _per_joint("velocity_noise", s.velocity_noise, n)
-        self._res = _per_joint("resolution", s.resolution, n)
-        self._fd = s.velocity == "finite_difference"
-        self._alpha = 1.0
-        if s.velocity_cutoff is not None:
-            self._alpha = float(-np.expm1(-2.0 * math.pi * s.velocity_cutoff * dt))
-        for f, _ in faults:
-            if not isinstance(f, SensorFault):
-                raise FaultError(f"sensor faults must be SensorFault objects, got {f!r}")
-        self._faults = list(faults)
-        self._noisy_q = bool(np.any(self._qn))
-        self._noisy_v = bool(np.any(self._vn))
-        self._quant = bool(np.any(self._res))
-        self._prev_q: np.ndarray | None = None  # last reported position (after faults)
-        self._prev_v: np.ndarray | None = None
-        self._prev_raw_q: np.ndarray | None = None  # last encoder reading (before faults)
-        self._filt_v: np.ndarray | None = None  # the velocity filter's state
-        self._line: list[tuple[np.ndarray, np.ndarray]] = []
+        self.delay_steps = whole_periods("sensors.delay", sensors.delay, dt)
+        self.stages = sensor_stages(sensors, faults, n, dt)
 
     def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The (position, velocity) the controller reads at time ``t`` (new arrays)."""
-        qm = q + self._rng.normal(0.0, 1.0, q.shape) * self._qn if self._noisy_q else q.copy()
-        if self._quant:
-            res = self._res
-            qm = np.where(res > 0, np.round(qm / np.where(res > 0, res, 1.0)) * res, qm)
-        if self._fd:
-            if self._prev_raw_q is None:
-                vm = v.copy()  # the first period has no difference: start from the truth
-            else:
-                d = (qm - self._prev_raw_q) / self.dt
-                vm = self._filt_v + self._alpha * (d - self._filt_v)  # type: ignore[operator]
-            self._prev_raw_q = qm.copy()
-            self._filt_v = vm.copy()
-        else:
-            vm = v + self._rng.normal(0.0, 1.0, v.shape) * self._vn if self._noisy_v else v.copy()
-        if self._faults:
-            held_q = qm if self._prev_q is None else self._prev_q
-            held_v = vm if self._prev_v is None else self._prev_v
-            for f, i in self._faults:
-                if isinstance(f, SensorDropout) or f.signal == "position":
-                    qm[i] = f.reading(t, float(qm[i]), float(held_q[i]))
-                if isinstance(f, SensorDropout) or f.signal == "velocity":
-                    vm[i] = f.reading(t, float(vm[i]), float(held_v[i]))
-        self._prev_q = qm
-        self._prev_v = vm
-        if self.delay_steps:
-            if not self._line:
-                self._line = [(qm.copy(), vm.copy()) for _ in range(self.delay_steps)]
-            self._line.append((qm, vm))
-            qm, vm = self._line.pop(0)
+        qm, vm = q.copy(), v.copy()
+        for st in self.stages:
+            qm, vm = st.step(t, qm, vm)
         return qm, vm
