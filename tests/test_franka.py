@@ -181,9 +181,10 @@ def test_the_log_loads_and_its_metrics_match(faulted, fr3):
     for key in res.controller_states:
         np.testing.assert_array_equal(back.controller_states[key], res.controller_states[key])
     assert back.meta["versions"]["pylibfranka"] and back.meta["source"].startswith("franka@")
-    # rebuilt from the file alone, the robot is the URDF the run used
+    # rebuilt from the file alone, the robot is the URDF the run used, rotors included
     alone = load_result(log)
     assert alone.robot.joint_names == fr3.joint_names
+    np.testing.assert_array_equal(alone.robot.armature, fr3.armature)
 
 
 def test_a_lock_is_refused_before_anything_is_sent(robot, fr3, reference):
@@ -234,9 +235,16 @@ def test_the_franka_example_runs_against_the_simulated_robot(tmp_path):
     assert (tmp_path / "franka_fault.parquet").stat().st_size > 10_000
 
 
-def test_a_real_address_needs_confirmation(tmp_path):
+def test_a_real_address_needs_confirmation(tmp_path, capsys, monkeypatch):
     from ftc_pin.cli import main
 
+    def no(*args, **kwargs):
+        raise AssertionError("the robot was contacted")
+
+    monkeypatch.setattr(FrankaRobot, "connect", no)
     log = tmp_path / "run.parquet"
     assert main(["run", "192.0.2.10", "--out", str(log)]) == 2  # TEST-NET-1: nothing sent
+    err = capsys.readouterr().err
+    assert "is not a loopback address: a real robot will move" in err
+    assert "torque rate 1000 N m/s" in err and "--i-mean-it" in err
     assert not log.exists()

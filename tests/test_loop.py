@@ -141,8 +141,8 @@ def test_in_simulation_the_layer_records_what_it_would_stop(panda, path):
     assert enforced.stopped and trip.rule == "chattering" and 45 <= trip.k <= 55
     assert len(enforced.t) == trip.k + 1
     assert np.abs(np.diff(enforced.extras["tau_sent"][:, 1])).max() <= 1.0 + 1e-12
-    # the drive lets go on the period that tripped
-    np.testing.assert_array_equal(enforced.tau_applied[-1], 0.0)
+    # the drive holds what it applied on the period that tripped (no jump)
+    np.testing.assert_array_equal(enforced.tau_applied[-1], enforced.tau_applied[-2])
 
 
 def test_a_healthy_smooth_run_trips_nothing(panda, path):
@@ -267,3 +267,118 @@ def test_a_stage_of_ones_own_reaches_the_result(panda, path):
     np.testing.assert_allclose(res.q_meas[:, 0] - res.q[:, 0], 0.001, atol=1e-15)
     with pytest.raises(Exception, match="ActuationStage objects"):
         SimulatedRobot(panda, 1e-3, 10, q0=q0, actuation_stages=[object()])
+
+
+class NaNAt(Controller):
+    """CTC-PD's torque, then NaN from period ``k`` on."""
+
+    def __init__(self, robot, dt, k, exc=None):
+        super().__init__(robot, dt)
+        self.pd = ComputedTorquePD.for_robot(robot, dt)
+        self.k, self.exc = k, exc
+
+    def reset(self):
+        super().reset()
+        self.pd.reset()
+
+    def update(self, q, v, q_ref, v_ref, a_ref):
+        self._steps += 1
+        if self._steps > self.k:
+            if self.exc is not None:
+                raise self.exc
+            return np.full(self.robot.nv, np.nan)
+        return self.pd.update(q, v, q_ref, v_ref, a_ref)
+
+
+def test_a_non_finite_command_is_stopped_by_the_layer_and_never_sent(panda, path):
+    from ftc_pin import run
+
+    q0, v0, _ = path.evaluate(0.0)
+    sim = SimulatedRobot(panda, 1e-3, 200, q0=q0, v0=v0)
+    res = run(sim, NaNAt(panda, 1e-3, 50), path, duration=0.2, freeze_gc=False)
+    trip = res.safety.first()
+    assert res.stopped and trip.rule == "non_finite" and trip.k == 50
+    assert len(res.t) == 51
+    for name in ("tau_cmd", "tau_applied", "q", "v"):
+        assert np.isfinite(getattr(res, name)).all(), name
+    np.testing.assert_array_equal(res.extras["tau_sent"][50], res.extras["tau_sent"][49])
+    # simulate (the layer recording) still stops with the error that says when and where
+    from ftc_pin import DivergenceError
+
+    with pytest.raises(DivergenceError, match=r"step 50\): tau_cmd"):
+        simulate(panda, NaNAt(panda, 1e-3, 50), path, duration=0.2, dt=1e-3, q0=q0, v0=v0)
+
+
+def test_ctrl_c_stops_the_robot_saves_the_run_and_propagates(panda, path, tmp_path):
+    from ftc_pin import run
+
+    class Watched(SimulatedRobot):
+        stops = 0
+
+        def stop(self):
+            Watched.stops += 1
+            return super().stop()
+
+    q0, v0, _ = path.evaluate(0.0)
+    sim = Watched(panda, 1e-3, 200, q0=q0, v0=v0)
+    log = tmp_path / "interrupted.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        run(
+            sim,
+            NaNAt(panda, 1e-3, 30, KeyboardInterrupt()),
+            path,
+            duration=0.2,
+            log=log,
+            freeze_gc=False,
+        )
+    assert Watched.stops >= 1
+    back = load_result(log)
+    assert len(back.t) == 30 and np.isfinite(back.tau_cmd).all()
+
+
+def test_logs_keep_extras_of_any_shape_and_plain_meta(panda, path, tmp_path):
+    import dataclasses
+
+    q0, v0, _ = path.evaluate(0.0)
+    res = simulate(
+        panda, ComputedTorquePD.for_robot(panda, 1e-3), path, duration=0.05, dt=1e-3, q0=q0, v0=v0
+    )
+    n = len(res.t)
+    extras = {
+        "three": np.arange(n * 3.0).reshape(n, 3),
+        "cube": np.ones((n, 7, 2)),
+        "flag": np.arange(n) % 2 == 0,
+    }
+    res = dataclasses.replace(res, extras=extras, meta={"gains": {"kp": np.arange(3.0)}})
+    back = load_result(save_result(res, tmp_path / "x.parquet"))
+    for k, x in extras.items():
+        np.testing.assert_array_equal(back.extras[k], x)
+    assert back.meta["gains"]["kp"] == [0.0, 1.0, 2.0]
+    bad = dataclasses.replace(res, extras={"short": np.zeros(3)})
+    with pytest.raises(Exception, match=r"extras\['short'\] has shape \(3,\)"):
+        save_result(bad, tmp_path / "y.parquet")
+
+
+def test_run_checks_its_own_arguments_before_anything_moves(panda, path, tmp_path):
+    from ftc_pin import GainError, run
+
+    q0, v0, _ = path.evaluate(0.0)
+    ctrl = ComputedTorquePD.for_robot(panda, 1e-3)
+    with pytest.raises(GainError, match="start_tolerance"):
+        run(
+            SimulatedRobot(panda, 1e-3, 100, q0=q0),
+            ctrl,
+            path,
+            duration=0.1,
+            start_tolerance=float("nan"),
+        )
+    with pytest.raises(GainError, match="simulated robot's 100 periods"):
+        run(SimulatedRobot(panda, 1e-3, 100, q0=q0), ctrl, path, duration=0.2)
+    with pytest.raises(Exception, match="does not exist"):
+        run(
+            SimulatedRobot(panda, 1e-3, 100, q0=q0),
+            ctrl,
+            path,
+            duration=0.1,
+            log=tmp_path / "missing" / "run.parquet",
+        )

@@ -150,6 +150,10 @@ def test_torques_are_clipped_to_the_urdf_limits(arm):
 @pytest.mark.parametrize(
     "kwargs",
     [
+        {"max_torque_rate": "abc"},
+        {"chatter_fraction": True},
+        {"position_margin": True},
+        {"stop_on_fault": "no"},
         {"mode": "maybe"},
         {"torque_rate": "sometimes"},
         {"max_torque_rate": -1.0},
@@ -161,3 +165,29 @@ def test_torques_are_clipped_to_the_urdf_limits(arm):
 def test_bad_limits_are_refused_by_name(kwargs):
     with pytest.raises(GainError, match=f"SafetyLimits.{next(iter(kwargs))}"):
         SafetyLimits(**kwargs)
+
+
+def test_a_rate_per_joint_must_have_one_per_joint_and_the_period_be_positive(arm):
+    with pytest.raises(GainError, match="one rate or 7, one per joint"):
+        SafetyLayer(arm, DT, SafetyLimits(max_torque_rate=(1000.0,) * 6))
+    with pytest.raises(GainError, match="dt"):
+        SafetyLayer(arm, 0.0)
+
+
+def test_audit_names_the_same_chattering_period_as_the_online_layer(arm):
+    n = 30
+    tau = np.zeros((120, 7))
+    tau[:, 3] = np.where(np.arange(120) % 3 == 0, 4.0, -4.0)  # limited 2 periods in 3
+    tau[:40, 3] = 0.0
+    q = np.tile(np.array([0, 0, 0, -1.5, 0, 1.5, 0.7]), (120, 1))
+    t = np.arange(120) * DT
+    lim = SafetyLimits(mode="record", chatter_periods=n, chatter_fraction=0.5)
+    online = SafetyLayer(arm, DT, lim)
+    for k in range(120):
+        online.filter(k, t[k], tau[k])
+    offline = SafetyLayer(arm, DT, lim).audit(t, q, np.zeros_like(q), tau)
+    assert online.report(120, False).trips == offline.trips
+    trip = offline.first()
+    # the wave starts at 40; the 15th limited period of the window trips
+    limited = np.flatnonzero(np.abs(np.diff(tau[:, 3])) > 1.0) + 1
+    assert trip.rule == "chattering" and trip.k == limited[14]

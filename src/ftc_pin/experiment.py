@@ -21,21 +21,24 @@ is saved to ``log``.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata as md
+import math
 import platform
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from .backends.base import RobotBackend
+from .backends.base import Measurement, RobotBackend
 from .control.base import Controller
-from .exceptions import FaultError, GainError, ReflexError, RobotError
+from .exceptions import FaultError, GainError, ReflexError
 from .faults.actuator import ActuatorFault
 from .references import Reference
 from .runtime.loop import ControlLoop, Monitor, drive
 from .runtime.safety import SafetyLimits, Trip
-from .sim.log import save_result
+from .sim.log import LogError, save_result
 from .sim.loop import check_loop, result_from_record
 from .sim.result import SimulationResult
 
@@ -53,14 +56,20 @@ def software_versions() -> dict[str, str]:
     return out
 
 
-def _warm_up(controller: Controller, reference: Reference, periods: int = 3) -> None:
-    """Call the controller a few times (numba compiles on the first call), then reset it."""
-    q, v, a = (np.asarray(x, dtype=float) for x in reference.evaluate(0.0))
-    n = controller.robot.nv
-    q, v, a = (np.broadcast_to(x, (n,)).copy() for x in (q, v, a))
-    for _ in range(periods):
-        controller.update(q, v, q, v, a)
-    controller.reset()
+def _warm_up(loop: ControlLoop, reference: Reference, q: np.ndarray | None) -> None:
+    """Three periods of the whole tick (numba compiles the law and the safety layer's
+    kernels on their first call), on the reference's start; then everything is reset."""
+    q_ref, v_ref, _ = (np.asarray(x, dtype=float) for x in reference.evaluate(0.0))
+    n = loop.n
+    q = np.broadcast_to(q_ref, (n,)).copy() if q is None else np.array(q, dtype=float)
+    v = np.zeros(n)
+    monitor, loop.monitor = loop.monitor, None  # a monitor's state is the user's: not warmed
+    try:
+        for k in range(3):
+            loop.step(Measurement(k, k * loop.dt, q, v))
+    finally:
+        loop.monitor = monitor
+        loop.reset()
 
 
 def run(
@@ -126,6 +135,19 @@ def run(
         record_measured=True,
         target=target,
     )
+    if isinstance(start_tolerance, bool) or not (
+        isinstance(start_tolerance, (int, float))
+        and math.isfinite(start_tolerance)
+        and start_tolerance >= 0
+    ):
+        raise GainError("start_tolerance", start_tolerance, "a finite gap >= 0 rad")
+    if log is not None:
+        folder = Path(log).absolute().parent
+        if not folder.is_dir() or Path(log).is_dir():
+            raise LogError(f"{log}: the log's folder {folder} does not exist (or it is a folder)")
+    planned = getattr(backend, "steps", None)
+    if planned is not None and planned != steps:
+        raise GainError("duration", duration, f"the simulated robot's {planned} periods of {dt} s")
     now = backend.current_position()
     if now is not None:
         gap = np.abs(np.asarray(reference.evaluate(0.0)[0], dtype=float) - now)
@@ -136,29 +158,26 @@ def run(
                 f"{model.joint_names[i]} (q = {now[i]:.4f} rad; start_tolerance = "
                 f"{start_tolerance} rad): start it at backend.current_position()"
             )
-    _warm_up(controller, reference)
+    _warm_up(loop, reference, now)
     address = getattr(backend, "address", backend.name)
-
-    reflexes: list[str] = []
-
-    def reflex(exc: BaseException, rows: int) -> tuple[Trip, ...]:
-        last_errors = getattr(backend, "last_errors", None)
-        if callable(last_errors):
-            reflexes.extend(last_errors())
-        detail = ", ".join(reflexes) or str(exc).splitlines()[0][:200]
-        k = max(rows - 1, 0)
-        return (Trip(k * dt, k, "robot_reflex", "", float("nan"), float("nan"), detail),)
-
     rec = drive(
         backend,
         loop,
         progress=progress,
         desc=f"run {backend.name}",
         freeze_gc=freeze_gc,
-        on_error=reflex if backend.kind == "hardware" else None,
+        keep_errors=True,
     )
-    if rec.rows == 0:
-        raise RobotError(address, f"no period ran: {rec.error}")
+    reflexes = backend.reflexes(rec.error) if rec.error is not None else None
+    if rec.error is not None and rec.rows == 0:
+        if reflexes is not None:
+            raise ReflexError(address, 0.0, 0, reflexes, str(rec.error)[:300]) from rec.error
+        raise rec.error
+    if reflexes is not None:  # the robot ended the motion: a trip of the robot's own
+        k = rec.rows - 1
+        trip = Trip(k * dt, k, "robot_reflex", "", float("nan"), float("nan"), ", ".join(reflexes))
+        trips = (*rec.safety.trips, trip)
+        rec.safety = dataclasses.replace(rec.safety, trips=trips, stopped=True)
     meta = {
         "source": backend.name,
         "backend": backend.describe(),
@@ -183,12 +202,17 @@ def run(
     )
     saved = None
     if log is not None:
-        saved = str(save_result(result, log))
+        try:
+            saved = str(save_result(result, log))
+        except LogError as exc:  # never lose the run, nor hide why it ended
+            warnings.warn(f"the run was not saved: {exc}", UserWarning, stacklevel=2)
     if rec.error is not None:
-        trip = rec.safety.trips[-1] if rec.safety.trips else None
-        if trip is not None and trip.rule == "robot_reflex":
+        if reflexes is not None:
+            trip = rec.safety.trips[-1]
             raise ReflexError(
-                address, trip.t, trip.k, tuple(reflexes), str(rec.error)[:300], saved
+                address, trip.t, trip.k, reflexes, str(rec.error)[:300], saved
             ) from rec.error
-        raise RobotError(address, str(rec.error)) from rec.error
+        if saved and hasattr(rec.error, "add_note"):
+            rec.error.add_note(f"ftc_pin: the run so far is in {saved}")
+        raise rec.error
     return result

@@ -93,8 +93,9 @@ def add_parser(sub) -> None:
         type=positive_float,
         default=0.2,
         metavar="RAD",
-        help="the reference: a minimum-jerk move of this size on every joint and back, "
-        "from where the robot is (default: 0.2)",
+        help="the reference: minimum-jerk moves of this size on every joint (towards its "
+        "farther limit, at most half the room to it), out and back twice, from where the "
+        "robot is (default: 0.2)",
     )
     p.add_argument(
         "--segment", type=positive_float, default=1.5, help="seconds per move (default: 1.5)"
@@ -133,6 +134,7 @@ def _run(args: argparse.Namespace) -> int:
     from .backends.franka import FrankaRobot, is_loopback
     from .control.registry import build_controller
     from .robot.loading import load_robot
+    from .runtime.injection import CommandFaults
     from .runtime.safety import SafetyLimits
 
     check_out_file(args.out, "--out", "run.parquet")
@@ -148,6 +150,24 @@ def _run(args: argparse.Namespace) -> int:
             f"{limits.velocity_fraction:.0%} of its velocity limits, and a watchdog of "
             f"{limits.watchdog_periods} periods. Run again with --i-mean-it to go ahead"
         )
+    # everything that can be wrong is checked before a server starts or a robot is reached
+    if args.model is None:
+        if simulated:
+            from .backends.franky_sim import franky_sim_model
+
+            model = franky_sim_model()
+        else:
+            model = load_robot("panda")
+    else:
+        model = load_robot(args.model)
+    if args.law and args.controller not in ("adaptive_dsmc", "fixed_dsmc"):
+        raise FtcPinError(f"--law is an option of the DSMC, not of {args.controller}")
+    CommandFaults(model, args.fault, "a robot")  # joint names, and no lock
+    dt = FrankaRobot.dt
+    options = {"law": args.law} if args.law else {}
+    ctrl = build_controller(args.controller, model, dt, "for_robot", options)
+    if args.observer is not None:
+        ctrl = ObserverCompensated(ctrl, args.observer)
     with ExitStack() as stack:
         if simulated:
             if args.address == "franky-sim":
@@ -159,22 +179,8 @@ def _run(args: argparse.Namespace) -> int:
             print(f"started {args.address} on {address}", flush=True)
         else:
             address = args.address
-        if args.model is None:
-            if simulated:
-                from .backends.franky_sim import franky_sim_model
-
-                model = franky_sim_model()
-            else:
-                model = load_robot("panda")
-        else:
-            model = load_robot(args.model)
         backend = FrankaRobot(address, model)
         stack.callback(backend.disconnect)
-        dt = backend.dt
-        options = {"law": args.law} if args.law else {}
-        ctrl = build_controller(args.controller, model, dt, "for_robot", options)
-        if args.observer is not None:
-            ctrl = ObserverCompensated(ctrl, args.observer)
         q0 = backend.current_position()
         ref = _stroke_reference(q0, model, args.stroke, args.segment)
         safety = SafetyLimits(mode=args.safety)

@@ -83,8 +83,17 @@ class RobotBackend(ABC):
         """Send the wire torque [N m] of the current period (``last``: end the motion with it)."""
 
     @abstractmethod
-    def stop(self) -> None:
-        """End the motion safely now (after a trip or an error); idempotent."""
+    def stop(self) -> np.ndarray | None:
+        """End the motion safely now (after a trip or an error); idempotent.
+
+        Hold the last command sent (a jump to zero would break the robot's own
+        torque-rate rule) and end the motion. Returns the wire command it sent
+        for the current period, or None if it sent none.
+        """
+
+    def reflexes(self, exc: BaseException) -> tuple[str, ...] | None:
+        """The robot's reflex names if ``exc`` is the robot ending the motion, else None."""
+        return None
 
     def current_position(self) -> np.ndarray | None:
         """The joint positions now, in the model's order [rad], before a run (None: unknown)."""

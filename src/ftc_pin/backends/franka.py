@@ -139,6 +139,7 @@ class FrankaRobot(RobotBackend):
         self._ctl = None
         self._franka_model = None
         self._finished = True
+        self._last_sent: np.ndarray | None = None
         self.initial_command = np.zeros(_NJ)
 
     # ------------------------------------------------------------- mapping
@@ -182,6 +183,7 @@ class FrankaRobot(RobotBackend):
         except Exception as exc:
             raise RobotError(self.address, f"cannot start torque control: {exc}") from None
         self._finished = False
+        self._last_sent: np.ndarray | None = None
         self._k = 0
         self._t = 0.0
 
@@ -206,20 +208,35 @@ class FrankaRobot(RobotBackend):
         if last:
             cmd.motion_finished = True
         self._ctl.writeOnce(cmd)
+        self._last_sent = np.array(tau, dtype=float)
         if last:
             self._finished = True
 
-    def stop(self) -> None:
-        """End the motion: zero torque (the robot's gravity compensation), motion finished."""
-        if self._ctl is not None and not self._finished:
-            self._finished = True
-            try:
-                fr = _client()
-                cmd = fr.Torques([0.0] * _NJ)
-                cmd.motion_finished = True
-                self._ctl.writeOnce(cmd)
-            except Exception:  # the robot already ended the motion (a reflex)
-                pass
+    def stop(self) -> np.ndarray | None:
+        """End the motion: hold the last command sent, motion finished (the robot holds).
+
+        Holding keeps the torque rate at zero (a jump to zero torque would be the
+        very discontinuity the robot's reflex stops); gravity stays the robot's.
+        """
+        if self._ctl is None or self._finished:
+            return None
+        self._finished = True
+        held = self._last_sent.copy() if self._last_sent is not None else np.zeros(_NJ)
+        try:
+            fr = _client()
+            cmd = fr.Torques(self._to_robot(held).tolist())
+            cmd.motion_finished = True
+            self._ctl.writeOnce(cmd)
+        except Exception:  # the robot already ended the motion (a reflex)
+            return None
+        return held
+
+    def reflexes(self, exc: BaseException) -> tuple[str, ...] | None:
+        """The robot's reflexes if ``exc`` is pylibfranka's ControlException, else None."""
+        fr = _client()
+        if not isinstance(exc, fr.ControlException):
+            return None
+        return self.last_errors() or ("unknown",)
 
     def close(self) -> None:
         self.stop()

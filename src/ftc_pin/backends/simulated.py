@@ -276,9 +276,11 @@ class SimulatedRobot(RobotBackend):
             raise DivergenceError.first(names, k + 1, tk + self.dt, "q", q, 1e6)
         self._q, self._v, self._k = q, v, k + 1
 
-    def stop(self) -> None:
-        """The drive lets go: zero torque over the period that tripped (not integrated)."""
-        self._TA[self._k] = 0.0
+    def stop(self) -> np.ndarray | None:
+        """The drive holds what it applied last over the period that tripped (not integrated)."""
+        k = self._k
+        self._TA[k] = self._TA[k - 1] if k else 0.0
+        return None
 
     def close(self) -> None:
         self.engine.close()

@@ -37,7 +37,7 @@ from ..faults.actuator import ActuatorFault
 from ..references import Reference
 from ..robot.model import Robot
 from .injection import CommandFaults
-from .safety import SafetyLayer, SafetyLimits, SafetyReport, Trip
+from .safety import SafetyLayer, SafetyLimits, SafetyReport, Trip, _first_of_each
 from .timing import TickTiming
 
 __all__ = ["ControlLoop", "Record", "drive"]
@@ -163,7 +163,17 @@ class ControlLoop:
                 f"the torque returned by {self._label}.update", np.shape(tau), (self.n,)
             )
         if not tau @ tau < 1e24:  # also False for NaN
-            raise DivergenceError.first(self.robot.joint_names, k, self.t[k], "tau_cmd", tau, 1e12)
+            if not self._online:
+                names = self.robot.joint_names
+                raise DivergenceError.first(names, k, self.t[k], "tau_cmd", tau, 1e12)
+            # on a robot the layer stops the run; the last safe command is what leaves
+            safe = self.safety.reject(k, m.t, tau)
+            self._TC[k] = safe
+            self._TW[k] = safe
+            self._QM[k], self._VM[k] = m.q, m.v
+            self.tripped = self.safety.trip
+            self._TICK[k] = time.perf_counter() - t0
+            return safe
         self._TC[k] = tau
         if self._record_measured:
             self._QM[k] = m.q
@@ -178,18 +188,23 @@ class ControlLoop:
             tau = tau - m.tau_robot
             self._offset = True
         if self._online:
-            safety = self.safety
-            safety.check_state(k, m.t, m.q, m.v)
-            tau = safety.filter(k, m.t, tau)
-            if self.monitor is not None:
-                found = self.monitor(m, tau)
-                if found is not None:
-                    safety.stop_for_fault(k, m.t, found[0], found[1])
-            self.tripped = safety.trip
+            self.safety.check_state(k, m.t, m.q, m.v)
+            tau = self.safety.filter(k, m.t, tau)
+        if self.monitor is not None:  # in record mode too: its detections are recorded
+            found = self.monitor(m, tau)
+            if found is not None:
+                self.safety.stop_for_fault(k, m.t, found[0], found[1])
+        if self._online:
+            self.tripped = self.safety.trip
         if not self._wire_is_cmd or self._offset:
             self._TW[k] = tau
         self._TICK[k] = time.perf_counter() - t0
         return tau
+
+    def sent(self, k: int, command: np.ndarray | None) -> None:
+        """Record that a stop, not the loop, set what left at period ``k``."""
+        if command is not None:
+            self._TW[k] = command
 
     # ------------------------------------------------------------- the record
     def record(
@@ -236,10 +251,12 @@ class ControlLoop:
             report = self.safety.audit(tt, qm, vm, wire[:rows]) if qm is not None else None
             if report is None:
                 report = SafetyReport(self.safety.limits.mode, self.safety.limits)
-            if extra_trips:
+            online = tuple(self.safety.trips)  # the monitor's, recorded period by period
+            if extra_trips or online:
                 from dataclasses import replace
 
-                report = replace(report, trips=report.trips + extra_trips)
+                trips = _first_of_each([*report.trips, *online, *extra_trips])
+                report = replace(report, trips=trips)
         timing = TickTiming(self._TICK[:rows].copy(), cycle[:rows].copy(), self.dt, gc_state)
         return arrays, states, report, timing
 
@@ -251,15 +268,16 @@ def drive(
     progress: bool | None = None,
     desc: str = "",
     freeze_gc: bool = False,
-    on_error: Callable[[BaseException, int], tuple[Trip, ...]] | None = None,
+    keep_errors: bool = False,
 ) -> Record:
     """Run ``loop`` on ``backend`` for its steps + 1 periods, and return the record.
 
     The backend is started first and closed in every case. A trip of an online
     safety layer stops the backend and ends the run (the record keeps every
-    period up to the trip). ``on_error`` turns an exception of the backend (a
-    robot's reflex) into trips, and the record carries the exception; without
-    it, exceptions propagate.
+    period up to the trip, with the command the stop sent). Any exception,
+    Ctrl+C included, stops the backend first; with ``keep_errors`` the record
+    carries it (:attr:`Record.error`, so that the run so far can be saved),
+    else it propagates.
 
     Args:
         freeze_gc: freeze and disable Python's garbage collector during the
@@ -279,7 +297,6 @@ def drive(
     robot_time = np.empty(N1) if backend.kind != "simulated" else None
     rows = 0
     error: BaseException | None = None
-    extra: tuple[Trip, ...] = ()
     gc_state = "enabled"
     was_enabled = gc.isenabled()
     if freeze_gc:
@@ -303,20 +320,19 @@ def drive(
             tau = step(m)
             rows = k + 1
             if loop.tripped is not None:
-                backend.stop()
+                loop.sent(k, backend.stop())
                 break
             write(tau, last=k == steps)
             if k % chunk == 0:
                 bar.update(min(chunk, steps - bar.n))
-    except Exception as exc:
-        if on_error is None:
-            raise
-        error = exc
-        extra = on_error(exc, rows)
+    except BaseException as exc:  # Ctrl+C too: the robot is stopped before anything else
         try:
             backend.stop()
-        except Exception:  # the robot already ended the motion
+        except Exception:  # noqa: S110 - the robot may have ended the motion itself
             pass
+        if not keep_errors:
+            raise
+        error = exc
     finally:
         bar.close()
         if freeze_gc:
@@ -325,9 +341,7 @@ def drive(
                 gc.enable()
         backend.close()
     signals = backend.signals(rows)
-    arrays, states, report, timing = loop.record(
-        rows, robot_time, cycle, gc_state, extra, truth=signals
-    )
+    arrays, states, report, timing = loop.record(rows, robot_time, cycle, gc_state, truth=signals)
     if robot_time is not None:
         arrays["robot_time"] = robot_time[:rows]
     return Record(rows, arrays, signals, states, report, timing, error)

@@ -89,20 +89,28 @@ class SafetyLimits:
             )
         if self.torque not in ("clip", "stop", "off"):
             raise GainError("SafetyLimits.torque", self.torque, "'clip', 'stop' or 'off'")
-        rate = np.atleast_1d(np.asarray(self.max_torque_rate, dtype=float))
-        if not np.all(np.isfinite(rate) & (rate > 0)):
+        try:
+            rate = np.atleast_1d(np.asarray(self.max_torque_rate, dtype=float))
+        except (TypeError, ValueError):
+            rate = np.array([math.nan])
+        if rate.ndim != 1 or not np.all(np.isfinite(rate) & (rate > 0)):
             raise GainError("SafetyLimits.max_torque_rate", self.max_torque_rate, "rates > 0 N m/s")
         _count("SafetyLimits.chatter_periods", self.chatter_periods)
         f = self.chatter_fraction
-        if not (isinstance(f, (int, float)) and 0 < f <= 1):
+        if isinstance(f, bool) or not (isinstance(f, (int, float)) and 0 < f <= 1):
             raise GainError("SafetyLimits.chatter_fraction", f, "a fraction in (0, 1]")
+        if not isinstance(self.stop_on_fault, bool):
+            raise GainError("SafetyLimits.stop_on_fault", self.stop_on_fault, "True or False")
         if self.watchdog_periods is not None:
             _count("SafetyLimits.watchdog_periods", self.watchdog_periods)
         for name, x in (
             ("position_margin", self.position_margin),
             ("velocity_fraction", self.velocity_fraction),
         ):
-            if x is not None and not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0):
+            if x is not None and (
+                isinstance(x, bool)
+                or not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0)
+            ):
                 raise GainError(f"SafetyLimits.{name}", x, "a finite number >= 0, or None")
 
     @classmethod
@@ -197,10 +205,17 @@ class SafetyLayer:
         n = robot.nv
         self.names = robot.joint_names
         self.dt = float(dt)
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise GainError("dt", dt, "a control period > 0 s")
         lim = self.limits
-        self.max_step = np.broadcast_to(
-            np.asarray(lim.max_torque_rate, dtype=float) * self.dt, (n,)
-        ).copy()
+        rate = np.asarray(lim.max_torque_rate, dtype=float)
+        if rate.ndim and rate.shape != (n,):
+            raise GainError(
+                "SafetyLimits.max_torque_rate",
+                lim.max_torque_rate,
+                f"one rate or {n}, one per joint",
+            )
+        self.max_step = np.broadcast_to(rate * self.dt, (n,)).copy()
         self.effort = robot.effort_limit.copy()
         m = lim.position_margin
         self.lower = robot.lower_position_limit + (m if m is not None else -np.inf)
@@ -355,6 +370,18 @@ class SafetyLayer:
         self._last = out if self.enforce else tau.copy()
         return out
 
+    def reject(self, k: int, t: float, tau: np.ndarray) -> np.ndarray:
+        """A command that is not finite or runs away (|tau| >= 1e12): stop; the last safe one.
+
+        Returns:
+            The command to send instead: the last one that left (zeros at the start).
+        """
+        bad = np.flatnonzero(~np.isfinite(tau) | (np.abs(tau) >= 1e12))
+        i = int(bad[0]) if bad.size else int(np.argmax(np.abs(tau)))
+        why = "not finite" if not np.isfinite(tau[i]) else "runs away"
+        self._stop(t, k, "non_finite", i, tau[i], 1e12, f"the controller's command {why}")
+        return (self._zeros if self._last is None else self._last).copy()
+
     def stop_for_fault(self, k: int, t: float, joint: int, detail: str) -> None:
         """A monitor's detection (only with ``stop_on_fault``)."""
         if self.limits.stop_on_fault:
@@ -404,6 +431,20 @@ class SafetyLayer:
                     )
                 )
 
+        bad_rows = np.flatnonzero(~(np.isfinite(q) & np.isfinite(v)).all(axis=1))
+        if bad_rows.size:
+            k = int(bad_rows[0])
+            trips.append(
+                Trip(
+                    float(t[k]),
+                    k,
+                    "non_finite",
+                    "",
+                    math.nan,
+                    0.0,
+                    "the measured state is not finite",
+                )
+            )
         if lim.watchdog_periods is not None and N > 1:
             gap = np.diff(t) / self.dt
             bad = np.flatnonzero(gap > lim.watchdog_periods + 0.5)
@@ -446,7 +487,7 @@ class SafetyLayer:
                     lambda x, L: f"|tau| = {abs(x):.3g} N m > {L:.3g} N m",
                 )
         rate = np.zeros((N, n), dtype=bool)
-        if lim.torque_rate != "off" and N > 1:
+        if lim.torque_rate != "off" and (N > 1 or self._last is not None):
             step = np.zeros((N, n))
             step[1:] = np.diff(tau, axis=0)
             if self._last is not None:

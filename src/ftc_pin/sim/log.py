@@ -81,6 +81,8 @@ def _to_data(obj: Any) -> Any:
         return obj.item()
     if isinstance(obj, (tuple, list)):
         return [_to_data(x) for x in obj]
+    if isinstance(obj, dict):
+        return {str(k): _to_data(v) for k, v in obj.items()}
     if isinstance(obj, float) and not math.isfinite(obj):
         return repr(obj)
     return obj
@@ -130,11 +132,14 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
             cols[f"{field}/{name}"] = np.asarray(arr[:, j])
     for key, arr in result.extras.items():
         arr = np.asarray(arr)
+        if arr.ndim == 0 or arr.shape[0] != len(result.t):
+            raise LogError(f"{path}: extras[{key!r}] has shape {arr.shape}: one row per sample")
         if arr.ndim == 1:
             cols[f"extra/{key}"] = arr
         else:
-            for j, name in enumerate(names):
-                cols[f"extra/{key}/{name}"] = arr[:, j]
+            flat = arr.reshape(len(result.t), -1)
+            for i in range(flat.shape[1]):
+                cols[f"extra/{key}/{i}"] = flat[:, i]
     for key, arr in result.controller_states.items():
         flat = np.asarray(arr).reshape(len(result.t), -1)
         for i in range(flat.shape[1]):
@@ -159,6 +164,10 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
             "urdf": str(result.robot.urdf_path),
             "joints": list(names),
             "gravity": result.robot.gravity,
+            "locked": {
+                k: float(v) for k, v in getattr(result.robot, "_lock_positions", {}).items()
+            },
+            "armature": {j: float(a) for j, a in zip(names, result.robot.armature) if a},
         },
         "plant": None if result.plant is None else result.plant.name,
         "faults": _to_data(list(result.faults)),
@@ -198,9 +207,16 @@ def _robot_for(meta: dict, robot: Robot | None, path: Path) -> Robot:
     from ..robot.loading import load_robot
 
     tried = []
-    for source in (meta["robot"]["name"], meta["robot"]["urdf"]):
+    spec = meta["robot"]
+    for source in (spec["name"], spec["urdf"]):
         try:
-            r = load_robot(source, gravity=meta["robot"].get("gravity"))
+            r = load_robot(
+                source,
+                gravity=spec.get("gravity"),
+                locked_joints=spec.get("locked") or (),
+                armature=spec.get("armature") or None,
+                allow_outside_limits=True,  # the run's own locks were accepted when it ran
+            )
         except (FtcPinError, OSError) as exc:
             tried.append(f"{source!r}: {exc}")
             continue
@@ -226,6 +242,8 @@ def load_result(path: str | Path, robot: Robot | None = None) -> SimulationResul
     """
     pa, pq = _pa()
     path = Path(path)
+    if path.is_dir():
+        raise LogError(f"{path}: is a folder; give the run's .parquet file")
     if not path.is_file():
         raise LogError(f"{path}: no such file")
     try:
@@ -260,7 +278,12 @@ def load_result(path: str | Path, robot: Robot | None = None) -> SimulationResul
         states[key] = flat.reshape((len(t), *shape))
     extras = {}
     for key, shape in meta["extras"].items():
-        extras[key] = cols[f"extra/{key}"] if not shape else matrix(f"extra/{key}")
+        if not shape:
+            extras[key] = cols[f"extra/{key}"]
+        else:
+            width = int(np.prod(shape))
+            flat = np.column_stack([cols[f"extra/{key}/{i}"] for i in range(width)])
+            extras[key] = np.ascontiguousarray(flat.reshape((len(t), *shape)))
     classes = _fault_classes()
     faults = _from_data(meta["faults"], classes)
     safety = None
