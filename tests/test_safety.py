@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ftc_pin import GainError, load_robot
+from ftc_pin.runtime.audit import audit
 from ftc_pin.runtime.safety import KMAX_TORQUE_RATE, SafetyLayer, SafetyLimits
 
 DT = 1e-3
@@ -91,9 +92,9 @@ def test_record_mode_audit_equals_the_online_layer(arm, rng):
                 layer.check_state(k, t[k], q[k], v[k])
                 np.testing.assert_array_equal(layer.filter(k, t[k], tau[k]), tau[k])
             online = layer.report(N, False)
-            audit = SafetyLayer(arm, DT, lim)
-            audit.reset(tau[0])
-            offline = audit.audit(t, q, v, tau)
+            auditor = SafetyLayer(arm, DT, lim)
+            auditor.reset(tau[0])
+            offline = audit(auditor, t, q, v, tau)
             assert online.trips == offline.trips, (rate, torque)
             np.testing.assert_array_equal(online.rate_limited, offline.rate_limited)
             np.testing.assert_array_equal(online.clipped, offline.clipped)
@@ -185,7 +186,7 @@ def test_audit_names_the_same_chattering_period_as_the_online_layer(arm):
     online = SafetyLayer(arm, DT, lim)
     for k in range(120):
         online.filter(k, t[k], tau[k])
-    offline = SafetyLayer(arm, DT, lim).audit(t, q, np.zeros_like(q), tau)
+    offline = audit(SafetyLayer(arm, DT, lim), t, q, np.zeros_like(q), tau)
     assert online.report(120, False).trips == offline.trips
     trip = offline.first()
     # the wave starts at 40; the 15th limited period of the window trips

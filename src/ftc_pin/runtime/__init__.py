@@ -3,10 +3,12 @@
 - :mod:`.loop`: :class:`ControlLoop` (reference, controller, observer, fault
   injection, safety, recorder) and :func:`drive`;
 - :mod:`.injection`: faults on the command path;
-- :mod:`.safety`: the safety layer, by libfranka's rules and the URDF's limits;
+- :mod:`.safety`: the safety layer, by libfranka's rules and the URDF's limits (and
+  :mod:`.audit`, the same rules over a whole recorded run);
 - :mod:`.timing`: the tick's per-period timing.
 """
 
+from .audit import audit
 from .injection import CommandFaults
 from .loop import ControlLoop, Record, drive
 from .safety import KMAX_TORQUE_RATE, SafetyLayer, SafetyLimits, SafetyReport, Trip
@@ -22,5 +24,6 @@ __all__ = [
     "SafetyReport",
     "TickTiming",
     "Trip",
+    "audit",
     "drive",
 ]

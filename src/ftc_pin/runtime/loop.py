@@ -36,6 +36,7 @@ from ..exceptions import DimensionError, DivergenceError, FaultError
 from ..faults.actuator import ActuatorFault
 from ..references import Reference
 from ..robot.model import Robot
+from .audit import audit
 from .injection import CommandFaults
 from .safety import SafetyLayer, SafetyLimits, SafetyReport, Trip, _first_of_each
 from .timing import TickTiming
@@ -80,7 +81,7 @@ class ControlLoop:
         faults: actuator faults injected on the command path (no locks).
         safety: the safety layer's limits; ``mode="record"`` leaves every
             command untouched and the trips are computed from the record at the
-            end (:meth:`SafetyLayer.audit`), at no cost to the tick.
+            end (:func:`ftc_pin.runtime.audit.audit`), at no cost to the tick.
         monitor: called with each period's measurement and wire command; a
             detection it returns stops the run when ``safety.stop_on_fault``.
         record_measured: record q_meas, v_meas (False when they are the true state).
@@ -248,7 +249,7 @@ class ControlLoop:
             truth = truth or {}
             qm = arrays.get("q_meas", truth.get("q"))
             vm = arrays.get("v_meas", truth.get("v"))
-            report = self.safety.audit(tt, qm, vm, wire[:rows]) if qm is not None else None
+            report = audit(self.safety, tt, qm, vm, wire[:rows]) if qm is not None else None
             if report is None:
                 report = SafetyReport(self.safety.limits.mode, self.safety.limits)
             online = tuple(self.safety.trips)  # the monitor's, recorded period by period

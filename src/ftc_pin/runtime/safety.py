@@ -25,8 +25,8 @@ torque minus the gravity the robot adds itself) and the *measured* state.
 
 ``mode="enforce"`` acts (a robot's default); ``mode="record"`` only records what
 it would have done (:func:`ftc_pin.simulate`'s default, so that a run's torques
-are untouched): :meth:`SafetyLayer.audit` applies the same rules to a whole
-recorded run at once.
+are untouched): :func:`ftc_pin.runtime.audit.audit` applies the same rules to a
+whole recorded run at once.
 """
 
 from __future__ import annotations
@@ -233,6 +233,16 @@ class SafetyLayer:
         self._need = max(1, math.ceil(lim.chatter_fraction * lim.chatter_periods - 1e-9))
         self.reset()
 
+    @property
+    def held(self) -> np.ndarray | None:
+        """The last command that left (None before the first)."""
+        return self._last
+
+    @property
+    def chatter_need(self) -> int:
+        """Rate-limited periods in the window that make a chattering trip."""
+        return self._need
+
     def reset(self, last: np.ndarray | None = None) -> None:
         """Before a run; ``last``: the command the robot holds now (None: the first one)."""
         self._last = None if last is None else np.array(last, dtype=float)
@@ -400,137 +410,6 @@ class SafetyLayer:
                 clip[k] = row
         trips = _first_of_each(self.trips + list(extra))
         return SafetyReport(self.limits.mode, self.limits, trips, rate, clip, stopped)
-
-    # ---------------------------------------------------------- a whole run
-    def audit(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> SafetyReport:
-        """The same rules over a recorded run (measured q, v and the wire torque), at once.
-
-        For a run whose commands the layer did not change (record mode), this
-        gives the trips that :meth:`filter` and :meth:`check_state` record
-        period by period (``tests/test_safety.py`` checks it).
-        """
-        lim = self.limits
-        trips: list[Trip] = []
-        N, n = tau.shape
-
-        def first(rule: str, mask: np.ndarray, values: np.ndarray, limit: np.ndarray, why):
-            rows = np.flatnonzero(mask.any(axis=1))
-            if rows.size:
-                k = int(rows[0])
-                i = int(np.flatnonzero(mask[k])[0])
-                L = np.broadcast_to(limit, values.shape)[k, i]
-                trips.append(
-                    Trip(
-                        float(t[k]),
-                        k,
-                        rule,
-                        self.names[i],
-                        float(values[k, i]),
-                        float(L),
-                        why(values[k, i], L),
-                    )
-                )
-
-        bad_rows = np.flatnonzero(~(np.isfinite(q) & np.isfinite(v)).all(axis=1))
-        if bad_rows.size:
-            k = int(bad_rows[0])
-            trips.append(
-                Trip(
-                    float(t[k]),
-                    k,
-                    "non_finite",
-                    "",
-                    math.nan,
-                    0.0,
-                    "the measured state is not finite",
-                )
-            )
-        if lim.watchdog_periods is not None and N > 1:
-            gap = np.diff(t) / self.dt
-            bad = np.flatnonzero(gap > lim.watchdog_periods + 0.5)
-            if bad.size:
-                k = int(bad[0]) + 1
-                trips.append(
-                    Trip(
-                        float(t[k]),
-                        k,
-                        "watchdog",
-                        "",
-                        float(gap[k - 1]),
-                        float(lim.watchdog_periods),
-                        f"{gap[k - 1]:.1f} periods since the last reading",
-                    )
-                )
-        first(
-            "position_limit",
-            (q < self.lower) | (q > self.upper),
-            q,
-            np.where(q < self.lower, self.lower, self.upper),
-            lambda x, L: f"q = {x:.4f} rad is past {L:.4f} rad (margin included)",
-        )
-        first(
-            "velocity_limit",
-            np.abs(v) > self.vmax,
-            v,
-            self.vmax,
-            lambda x, L: f"|v| = {abs(x):.3f} rad/s > {L:.3f} rad/s",
-        )
-        clip = np.zeros((N, n), dtype=bool)
-        if lim.torque != "off":
-            clip = np.abs(tau) > self.effort
-            if lim.torque == "stop":
-                first(
-                    "torque_range",
-                    clip,
-                    tau,
-                    self.effort,
-                    lambda x, L: f"|tau| = {abs(x):.3g} N m > {L:.3g} N m",
-                )
-        rate = np.zeros((N, n), dtype=bool)
-        if lim.torque_rate != "off" and (N > 1 or self._last is not None):
-            step = np.zeros((N, n))
-            step[1:] = np.diff(tau, axis=0)
-            if self._last is not None:
-                step[0] = tau[0] - self._last
-            rate = np.abs(step) > self.max_step * (1.0 + 1e-9)
-            rates = step / self.dt
-            if lim.torque_rate == "stop":
-                first(
-                    "torque_rate",
-                    rate,
-                    rates,
-                    self.max_step / self.dt,
-                    lambda x, L: f"{abs(x):.3g} N m/s > {L:.3g} N m/s",
-                )
-            else:
-                any_row = rate.any(axis=1)
-                k, count = _first_window(any_row, lim.chatter_periods, self._need)
-                if k >= 0:
-                    i = int(np.argmax(np.abs(step[k]) / self.max_step))
-                    trips.append(
-                        Trip(
-                            float(t[k]),
-                            k,
-                            "chattering",
-                            self.names[i],
-                            float(rates[k, i]),
-                            float(self.max_step[i] / self.dt),
-                            f"rate-limited in {count} of the last {lim.chatter_periods} "
-                            f"periods (asked {abs(rates[k, i]):.3g} N m/s)",
-                        )
-                    )
-        return SafetyReport(lim.mode, lim, _first_of_each(trips), rate, clip, False)
-
-
-def _first_window(mask: np.ndarray, window: int, need: int) -> tuple[int, int]:
-    """First index where ``mask`` holds in >= ``need`` of the last ``window`` samples (or -1)."""
-    c = np.cumsum(np.concatenate(([0], mask.astype(np.int64))))
-    k = np.arange(mask.size)
-    counts = c[k + 1] - c[np.maximum(k + 1 - window, 0)]
-    hit = np.flatnonzero(mask & (counts >= need))
-    if not hit.size:
-        return -1, 0
-    return int(hit[0]), int(counts[hit[0]])
 
 
 def _first_of_each(trips: list[Trip]) -> tuple[Trip, ...]:
