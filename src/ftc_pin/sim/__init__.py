@@ -1,4 +1,4 @@
-"""The simulator: the closed loop, its integrators, the result, and the scenario of a run."""
+"""The simulator: simulate (the loop on a simulated robot), the result, its log, the scenario."""
 
 from ..plant.integrators import INTEGRATORS, Integrator
 from .loop import simulate
