@@ -91,7 +91,8 @@ def bench_ticks() -> dict:
         pin.computeGeneralizedGravity(m, d, q)
         pin.computeMinverse(m, d, q)
 
-    out = {"raw_pinocchio_us": per_call_us(raw, 4000)}
+    raws = [per_call_us(raw, 4000)]
+    out: dict = {}
     faults = [LossOfEffectiveness("panda_joint4", schedule=Step(1.0), factor=0.5)]
     loose = SafetyLimits(
         chatter_periods=10**4, chatter_fraction=1.0, position_margin=None, velocity_fraction=None
@@ -109,7 +110,11 @@ def bench_ticks() -> dict:
             for mm in meas[:steps]:
                 loop.step(mm)
             best = min(best, (timeit.default_timer() - t0) / steps * 1e6)
-        out[name] = {"tick_us": best, "ratio": best / out["raw_pinocchio_us"]}
+        out[name] = {"tick_us": best}
+        raws.append(per_call_us(raw, 4000))  # between every two controllers: noise hits both
+    out["raw_pinocchio_us"] = min(raws)
+    for name in controllers(robot):
+        out[name]["ratio"] = out[name]["tick_us"] / out["raw_pinocchio_us"]
     return out
 
 

@@ -248,3 +248,16 @@ def test_a_real_address_needs_confirmation(tmp_path, capsys, monkeypatch):
     assert "is not a loopback address: a real robot will move" in err
     assert "torque rate 1000 N m/s" in err and "--i-mean-it" in err
     assert not log.exists()
+
+
+def test_the_joint_map_works_both_ways_for_any_order(fr3):
+    """A model whose joints the robot numbers in another order: read and write map back."""
+    order = ("joint3", "joint1", "joint2", "joint7", "joint5", "joint6", "joint4")
+    backend = FrankaRobot("127.0.0.1", fr3, joint_names=order)
+    robot_vec = np.arange(7.0)  # the robot's joints 1..7
+    model_vec = backend._to_model(robot_vec)
+    for r, name in enumerate(order):
+        assert model_vec[fr3.joint_index(name)] == robot_vec[r]
+    np.testing.assert_array_equal(backend._to_robot(model_vec), robot_vec)
+    with pytest.raises(FaultError, match="7 different joints"):
+        FrankaRobot("127.0.0.1", fr3, joint_names=order[:6] + ("joint3",))

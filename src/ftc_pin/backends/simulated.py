@@ -220,7 +220,13 @@ class SimulatedRobot(RobotBackend):
         for st in self.actuation:
             names.update(st.records)
         self._flags = {name: np.zeros((N1, n), dtype=bool) for name in sorted(names)}
-        self._flagged = tuple(st for st in self.actuation if st.records)
+        count = {name: sum(name in st.records for st in self.actuation) for name in names}
+        #: (stage, flag, where it is recorded, whether another stage records it too)
+        self._plan = tuple(
+            (st, name, self._flags[name], count[name] > 1)
+            for st in self.actuation
+            for name in st.records
+        )
 
     def current_position(self) -> np.ndarray:
         return self._q0.copy()
@@ -252,10 +258,12 @@ class SimulatedRobot(RobotBackend):
             tau_a = st.step(tk, tau_a)
         if tau_a is tau:
             tau_a = tau.copy()
-        for st in self._flagged:
-            for name in st.records:
-                row = self._flags[name][k]
+        for st, name, record, shared in self._plan:
+            if shared:
+                row = record[k]
                 row |= st.flags[name]
+            else:
+                record[k] = st.flags[name]
         self._TA[k] = tau_a
         if last:
             return

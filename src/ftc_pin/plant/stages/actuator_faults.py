@@ -30,14 +30,19 @@ class ActuatorFaults(ActuationStage):
         self.reset()
 
     def reset(self) -> None:
-        self.flags = {"fault_active": np.zeros(self.n, dtype=bool)}
+        self._active = np.zeros(self.n, dtype=bool)  # rewritten each period: copy to keep
+        self._any = False
+        self.flags = {"fault_active": self._active}
 
     def step(self, t: float, u: np.ndarray) -> np.ndarray:
         out = u.copy()
-        active = np.zeros(self.n, dtype=bool)
+        active = self._active
+        if self._any:
+            active[:] = False
+            self._any = False
         for f, i in self.bound:
             f.apply(t, i, out)
             if f.active(t):
                 active[i] = True
-        self.flags = {"fault_active": active}
+                self._any = True
         return out
