@@ -1,6 +1,6 @@
 """The digital-twin check: one scenario through simulate() and through a simulated Franka.
 
-    python scripts/digital_twin.py [--out docs/robot]      # about 1 min on 2 cores
+    python scripts/digital_twin.py [--out out/digital_twin]      # about 2 min on 2 cores
 
 The scenario: the simulated FR3's model (its URDF with the MJCF's rotor inertia,
 ``franky_sim_model()``), a minimum-jerk stroke of 0.3/0.2 rad out and back twice
@@ -83,7 +83,7 @@ def row(res, ref_res=None) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="docs/robot")
+    ap.add_argument("--out", default="out/digital_twin")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
