@@ -214,7 +214,6 @@ class ControlLoop:
         robot_time: np.ndarray | None,
         cycle: np.ndarray,
         gc_state: str,
-        extra_trips: tuple[Trip, ...] = (),
         truth: dict[str, np.ndarray] | None = None,
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], SafetyReport, TickTiming]:
         """The loop's arrays, the controller's states, the safety report, the timing."""
@@ -243,7 +242,7 @@ class ControlLoop:
             )
             col += size
         if self._online:
-            report = self.safety.report(rows, self.tripped is not None, extra_trips)
+            report = self.safety.report(rows, self.tripped is not None)
         else:
             tt = self.t[:rows] if robot_time is None else robot_time[:rows]
             truth = truth or {}
@@ -253,10 +252,10 @@ class ControlLoop:
             if report is None:
                 report = SafetyReport(self.safety.limits.mode, self.safety.limits)
             online = tuple(self.safety.trips)  # the monitor's, recorded period by period
-            if extra_trips or online:
+            if online:
                 from dataclasses import replace
 
-                trips = _first_of_each([*report.trips, *online, *extra_trips])
+                trips = _first_of_each([*report.trips, *online])
                 report = replace(report, trips=trips)
         timing = TickTiming(self._TICK[:rows].copy(), cycle[:rows].copy(), self.dt, gc_state)
         return arrays, states, report, timing

@@ -397,7 +397,7 @@ class SafetyLayer:
         if self.limits.stop_on_fault:
             self._stop(t, k, "fault_detected", joint, math.nan, math.nan, detail)
 
-    def report(self, n_rows: int, stopped: bool, extra: tuple[Trip, ...] = ()) -> SafetyReport:
+    def report(self, n_rows: int, stopped: bool) -> SafetyReport:
         """What happened over ``n_rows`` periods (an online run)."""
         n = len(self.names)
         rate = np.zeros((n_rows, n), dtype=bool)
@@ -408,7 +408,7 @@ class SafetyLayer:
         for k, row in self._clip_rows:
             if k < n_rows:
                 clip[k] = row
-        trips = _first_of_each(self.trips + list(extra))
+        trips = _first_of_each(list(self.trips))
         return SafetyReport(self.limits.mode, self.limits, trips, rate, clip, stopped)
 
 
