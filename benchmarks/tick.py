@@ -118,6 +118,38 @@ def bench_ticks() -> dict:
     return out
 
 
+def bench_parts() -> dict:
+    """Where a tick goes: the DSMC's compute alone, and CTC-PD's tick with the layer off or on."""
+    robot = load_robot("panda")
+    ref = MinimumJerkPath(PANDA_WAYPOINTS, 1.5)
+    steps = 4000
+    q_ref, v_ref, a_ref = ref.sample(np.arange(steps + 1) * DT)
+    qs = q_ref + 0.01
+    meas = [Measurement(k, k * DT, qs[k], v_ref[k]) for k in range(steps + 1)]
+    dsmc = AdaptiveDSMC.for_robot(robot, DT, law="per_joint")
+    it = iter(range(10**9))
+
+    def compute():
+        k = next(it) % steps
+        dsmc.compute(qs[k], v_ref[k], q_ref[k], v_ref[k], a_ref[k])
+
+    out = {"dsmc_per_joint_compute_us": per_call_us(compute, 4000)}
+    acting = SafetyLimits(
+        chatter_periods=10**4, chatter_fraction=1.0, position_margin=None, velocity_fraction=None
+    )
+    for label, limits in (("recording", SafetyLimits.record_only()), ("acting", acting)):
+        loop = ControlLoop(ComputedTorquePD.for_robot(robot, DT), ref, steps, safety=limits)
+        best = float("inf")
+        for _ in range(5):
+            loop.reset()
+            t0 = timeit.default_timer()
+            for m in meas[:steps]:
+                loop.step(m)
+            best = min(best, (timeit.default_timer() - t0) / steps * 1e6)
+        out[f"ctc_pd_tick_safety_{label}_us"] = best
+    return out
+
+
 def bench_pause() -> dict:
     """The same tick back to back and with a 0.7 ms sleep between ticks (as on a robot)."""
     import time
@@ -192,6 +224,12 @@ def main() -> None:
     for name, r in res["ticks"].items():
         if isinstance(r, dict):
             print(f"| {name} | {r['tick_us']:.1f} | {r['ratio']:.2f} |")
+    res["parts"] = parts = bench_parts()
+    print(
+        f"DSMC per joint compute alone {parts['dsmc_per_joint_compute_us']:.1f} us; CTC-PD tick "
+        f"with the safety layer recording {parts['ctc_pd_tick_safety_recording_us']:.1f} us, "
+        f"acting {parts['ctc_pd_tick_safety_acting_us']:.1f} us"
+    )
     res["pause"] = bench_pause()
     print(
         "CTC-PD + observer tick, median: back to back "

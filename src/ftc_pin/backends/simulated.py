@@ -154,9 +154,8 @@ class SimulatedRobot(RobotBackend):
             except FtcPinError as exc:
                 raise FaultError(f"fault {f!r}: {exc}") from None
             (bound if isinstance(f, ActuatorFault) else sensed).append((f, i))  # type: ignore[arg-type]
-        self._bound = bound
-        self._lockers = [(f, i) for f, i in bound if type(f).locks is not ActuatorFault.locks]
-        self._holders = [(f, i) for f, i in bound if type(f).holds is not ActuatorFault.holds]
+        lockers = [(f, i) for f, i in bound if type(f).locks is not ActuatorFault.locks]
+        holders = [(f, i) for f, i in bound if type(f).holds is not ActuatorFault.holds]
         if max_velocity is None:
             finite = robot.velocity_limit[np.isfinite(robot.velocity_limit)]
             max_velocity = max(1000.0, 100.0 * float(finite.max())) if finite.size else 1000.0
@@ -177,12 +176,12 @@ class SimulatedRobot(RobotBackend):
         # the actuation path: the drive's stages (with the dropouts), the faults, the locks
         drive = actuators or Actuators()
         stages: list[ActuationStage] = []
-        if not drive.ideal or self._holders:
-            stages += drive_stages(drive, n, dt, plant.effort_limit, self._holders or None)
+        if not drive.ideal or holders:
+            stages += drive_stages(drive, n, dt, plant.effort_limit, holders or None)
         if bound:
             stages.append(ActuatorFaults(n, bound))
-        if self._lockers:
-            stages.append(JointLock(n, self._lockers))
+        if lockers:
+            stages.append(JointLock(n, lockers))
         for st in actuation_stages:
             if not isinstance(st, ActuationStage):
                 raise GainError("actuation_stages", st, "ActuationStage objects")

@@ -21,10 +21,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from ..exceptions import GainError
 from ..robot.model import Robot
+from ..robot.terms import DynamicsTerms
 from .base import Controller
 from .gains import _positive
 from .workspace import design
@@ -129,6 +129,7 @@ class _ModelBased(Controller):
         if clip_to_effort and not np.all(np.isfinite(robot.effort_limit)):
             raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
         self._clip = bool(clip_to_effort)
+        self._dynamics = DynamicsTerms(robot)
 
     @property
     def clip_to_effort(self) -> bool:
@@ -148,12 +149,7 @@ class _ModelBased(Controller):
         return self.compute(*self._check(q, v, q_ref, v_ref, a_ref))
 
     def _terms(self, q: np.ndarray, v: np.ndarray):
-        qp = self.robot.configuration(q)
-        H = pin.crba(self._model, self._data, qp)
-        C = pin.computeCoriolisMatrix(self._model, self._data, qp, v)
-        G = pin.computeGeneralizedGravity(self._model, self._data, qp)
-        F = self.robot.friction(v) if self._friction else 0.0
-        return H, C, G, F
+        return self._dynamics(q, v)[2:6]
 
     def _finish(self, tau: np.ndarray) -> np.ndarray:
         if self._clip:

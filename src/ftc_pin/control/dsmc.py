@@ -433,6 +433,7 @@ class AdaptiveDSMC(Controller):
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         """:meth:`update` without the input checks, with the period's shared terms."""
         if terms is None:
+            # robot.terms.DynamicsTerms inline: the paper's hot loop, where a call costs 20 %
             model, data = self._model, self._data
             qp = q if self._plain_q else self.robot.configuration(q)
             H = pin.crba(model, data, qp)

@@ -171,7 +171,6 @@ class ActuatorChain:
     def __init__(self, actuators: Actuators, n: int, dt: float, urdf_effort: np.ndarray) -> None:
         self.n = n
         self.stages = drive_stages(actuators, n, dt, urdf_effort, holders=())
-        self.delay_steps = whole_periods("actuators.delay", actuators.delay, dt)
         #: joints the saturation changed in the last period
         self.saturated = np.zeros(n, dtype=bool)
         #: joints the rate limit changed in the last period

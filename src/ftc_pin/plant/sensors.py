@@ -159,8 +159,6 @@ class SensorChain:
         n: int,
         dt: float,
     ) -> None:
-        self.dt = dt
-        self.delay_steps = whole_periods("sensors.delay", sensors.delay, dt)
         self.stages = sensor_stages(sensors, faults, n, dt)
 
     def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

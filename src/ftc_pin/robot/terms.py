@@ -54,9 +54,17 @@ class DynamicsTerms:
         """The terms at (q, v); ``minv`` adds H^-1. The arrays are new each call."""
         model, data = self._model, self._data
         qp = q if self._plain else self.robot.configuration(q)
-        H = pin.crba(model, data, qp)
-        C = pin.computeCoriolisMatrix(model, data, qp, v)
-        G = pin.computeGeneralizedGravity(model, data, qp)
+        H = _crba(model, data, qp)
+        C = _coriolis(model, data, qp, v)
+        G = _gravity(model, data, qp)
         F = self.robot.friction(v) if self._friction else 0.0
-        Mi = pin.computeMinverse(model, data, qp) if minv else None
-        return Terms(q, v, H, C, G, F, Mi)
+        Mi = _minv(model, data, qp) if minv else None
+        # tuple.__new__: the same Terms, without NamedTuple's argument handling (hot loop)
+        return _new(Terms, (q, v, H, C, G, F, Mi))
+
+
+_new = tuple.__new__
+_crba = pin.crba
+_coriolis = pin.computeCoriolisMatrix
+_gravity = pin.computeGeneralizedGravity
+_minv = pin.computeMinverse

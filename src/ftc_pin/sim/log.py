@@ -1,7 +1,8 @@
 """A run on disk: one Parquet file per :class:`~ftc_pin.SimulationResult`, simulated or real.
 
 One row per control period; an (N, n) signal becomes n columns named
-``field/joint`` (``q/panda_joint1``), a controller state ``state/name/i``.
+``field/joint`` (``q/panda_joint1``), a controller state ``state/name/i``, an
+extra signal ``extra/name/i``.
 The file's key-value metadata ``ftc_pin`` holds, as JSON: the format version,
 dt, the robot (name, URDF, joints), the faults as plain data, the reference's
 period, the safety report, the tick timing's deadline and gc setting, and the
@@ -110,6 +111,19 @@ def _trip(d: dict) -> Trip:
 
 
 # ------------------------------------------------------------------- save
+def _flatten(prefix: str, arr: np.ndarray) -> dict[str, np.ndarray]:
+    """One column ``prefix/i`` per entry of a row of ``arr`` (shape (N, ...))."""
+    flat = arr.reshape(arr.shape[0], -1)
+    return {f"{prefix}/{i}": flat[:, i] for i in range(flat.shape[1])}
+
+
+def _unflatten(cols: dict, prefix: str, shape: list[int], rows: int) -> np.ndarray:
+    """The array of shape (rows, *shape) that :func:`_flatten` wrote."""
+    width = int(np.prod(shape)) if shape else 1
+    flat = np.column_stack([cols[f"{prefix}/{i}"] for i in range(width)])
+    return np.ascontiguousarray(flat.reshape((rows, *shape)))
+
+
 def save_result(result: SimulationResult, path: str | Path) -> Path:
     """Write ``result`` to ``path`` (Parquet); returns the path written.
 
@@ -134,16 +148,9 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
         arr = np.asarray(arr)
         if arr.ndim == 0 or arr.shape[0] != len(result.t):
             raise LogError(f"{path}: extras[{key!r}] has shape {arr.shape}: one row per sample")
-        if arr.ndim == 1:
-            cols[f"extra/{key}"] = arr
-        else:
-            flat = arr.reshape(len(result.t), -1)
-            for i in range(flat.shape[1]):
-                cols[f"extra/{key}/{i}"] = flat[:, i]
+        cols.update(_flatten(f"extra/{key}", arr))
     for key, arr in result.controller_states.items():
-        flat = np.asarray(arr).reshape(len(result.t), -1)
-        for i in range(flat.shape[1]):
-            cols[f"state/{key}/{i}"] = flat[:, i]
+        cols.update(_flatten(f"state/{key}", np.asarray(arr)))
     shapes = {k: list(np.shape(v)[1:]) for k, v in result.controller_states.items()}
     timing = result.timing
     if timing is not None:
@@ -271,19 +278,8 @@ def load_result(path: str | Path, robot: Robot | None = None) -> SimulationResul
     for f in ("q_meas", "v_meas"):
         if sig[f] is None:
             sig[f] = sig[f[0]]
-    states = {}
-    for key, shape in meta["states"].items():
-        width = int(np.prod(shape)) if shape else 1
-        flat = np.column_stack([cols[f"state/{key}/{i}"] for i in range(width)])
-        states[key] = flat.reshape((len(t), *shape))
-    extras = {}
-    for key, shape in meta["extras"].items():
-        if not shape:
-            extras[key] = cols[f"extra/{key}"]
-        else:
-            width = int(np.prod(shape))
-            flat = np.column_stack([cols[f"extra/{key}/{i}"] for i in range(width)])
-            extras[key] = np.ascontiguousarray(flat.reshape((len(t), *shape)))
+    states = {k: _unflatten(cols, f"state/{k}", s, len(t)) for k, s in meta["states"].items()}
+    extras = {k: _unflatten(cols, f"extra/{k}", s, len(t)) for k, s in meta["extras"].items()}
     classes = _fault_classes()
     faults = _from_data(meta["faults"], classes)
     safety = None
