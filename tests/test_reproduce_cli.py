@@ -144,6 +144,7 @@ def test_campaign_fault_tolerance_figure_shows_the_runs_that_left_the_band(tmp_p
         rows.append(
             dict(
                 robot="two_link",
+                plant="ideal",
                 controller=ctrl,
                 fault_kind="loss_of_effectiveness",
                 fault_joint="joint1",
@@ -163,8 +164,8 @@ def test_campaign_fault_tolerance_figure_shows_the_runs_that_left_the_band(tmp_p
     monkeypatch.setattr(Figure, "savefig", keep)
     files = _plots(pd.DataFrame(rows), tmp_path)
     assert [p.name for p in files] == [
-        "recovery_vs_factor_two_link.png",
-        "fault_tolerance_time_two_link.png",
+        "recovery_vs_factor_two_link_ideal.png",
+        "fault_tolerance_time_two_link_ideal.png",
     ]
     ax = figures[1].axes[0]
     assert ax.get_xscale() == "log"
@@ -177,3 +178,56 @@ def test_campaign_fault_tolerance_figure_shows_the_runs_that_left_the_band(tmp_p
     ]
     for p in files:
         assert Image.open(p).info["dpi"] == pytest.approx((150, 150), abs=0.1)
+
+
+def test_campaign_plots_keep_plants_apart_and_titles_inside(tmp_path, monkeypatch):
+    """Issue 19, item 8: one recovery curve per robot *and plant*, the title inside the figure."""
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from ftc_pin.studies.campaign.report import _plots
+
+    rows = []
+    for plant, rec in (("ideal", True), ("from_urdf + 0.43 kg payload", False)):
+        for factor in (0.2, 0.6):
+            rows.append(
+                dict(
+                    robot="two_link",
+                    plant=plant,
+                    controller="a rather long controller name",
+                    fault_kind="loss_of_effectiveness",
+                    fault_joint="joint1",
+                    factor=factor,
+                    status="ok",
+                    recovered=rec,
+                    fault_tolerance_time=0.5 if rec else float("nan"),
+                )
+            )
+    figures = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, path, *a, **k):
+        figures.append(fig)
+        return real_savefig(fig, path, *a, **k)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    files = _plots(pd.DataFrame(rows), tmp_path)
+    assert [p.name for p in files] == [
+        "recovery_vs_factor_two_link_from_urdf_0.43_kg_payload.png",
+        "fault_tolerance_time_two_link_from_urdf_0.43_kg_payload.png",
+        "recovery_vs_factor_two_link_ideal.png",
+        "fault_tolerance_time_two_link_ideal.png",
+    ]
+    curves = {}
+    for fig, p in zip(figures, files):
+        if p.name.startswith("recovery"):
+            (line,) = [ln for ln in fig.axes[0].get_lines() if len(ln.get_xdata())]
+            curves[p.name] = list(line.get_ydata())
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        box = fig._suptitle.get_window_extent(canvas.get_renderer())
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.width, f"{p.name}: title clipped"
+    assert curves["recovery_vs_factor_two_link_ideal.png"] == [1.0, 1.0]
+    assert curves["recovery_vs_factor_two_link_from_urdf_0.43_kg_payload.png"] == [0.0, 0.0]

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import shlex
 import sys
 import time
@@ -11,10 +13,11 @@ from pathlib import Path
 
 from ...argtypes import positive_int
 from ...exceptions import FtcPinError
+from ..provenance import digest, seal, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
 from .families import FAMILIES
 from .report import evaluate_all, summarize, write_report
-from .tune import load_presets, tune
+from .tune import load_presets, tune, tuning_plan
 
 __all__ = ["add_parsers"]
 
@@ -129,6 +132,74 @@ def _read_rows(path: Path) -> list[dict]:
     return rows
 
 
+def _held_out_plan(args: argparse.Namespace, presets_doc: dict) -> str:
+    """The digest of a held-out evaluation: the presets it evaluates and what it was asked."""
+    return digest(
+        {
+            "presets": presets_doc.get("presets"),
+            "robots": args.robots,
+            "untuned_robots": list(args.untuned_robots or []),
+            "plants": args.plants,
+            "controllers": args.controllers,
+        }
+    )
+
+
+def _write_held_out(out: Path, rows: list[dict], plan: str) -> None:
+    """``held_out.csv`` and its seal ``held_out.json`` (the CSV's SHA-256, the plan, the code)."""
+    path = out / "held_out.csv"
+    _write_rows(path, rows)
+    seal_doc = seal(
+        {
+            "file": path.name,
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+            "rows": len(rows),
+        },
+        plan,
+    )
+    tmp = out / f"held_out.json.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(seal_doc, indent=1))
+    os.replace(tmp, out / "held_out.json")
+
+
+def _check_held_out(out: Path, plan: str) -> None:
+    """Refuse held-out rows that the code in use did not compute for this plan."""
+    path, seal_path = out / "held_out.csv", out / "held_out.json"
+    again = "; rerun without --report-only to compute them"
+    if not path.exists():
+        return  # _read_rows says so
+    try:
+        doc = json.loads(seal_path.read_text())
+    except FileNotFoundError:
+        raise FtcPinError(f"{seal_path}: missing, so {path} proves nothing{again}") from None
+    except (OSError, ValueError) as exc:
+        raise FtcPinError(f"{seal_path}: not readable ({exc}){again}") from None
+    if not isinstance(doc, dict):
+        raise FtcPinError(f"{seal_path}: not a seal{again}")
+    why = why_not_current(doc, plan)
+    if why is not None:
+        raise FtcPinError(f"{path}: {why.reason}{again}")
+    if doc.get("sha256") != hashlib.sha256(path.read_bytes()).hexdigest():
+        raise FtcPinError(f"{path}: edited after it was computed (its SHA-256 differs){again}")
+
+
+def _presets_current(path: Path, plan: str) -> bool:
+    """Whether ``presets.json`` may be reused for this tuning plan; says why not."""
+    if not path.exists():
+        return False
+    try:
+        doc = json.loads(path.read_text())
+        why = why_not_current(doc, plan) if isinstance(doc, dict) else "not a presets file"
+    except (OSError, ValueError) as exc:
+        why = f"not readable ({exc})"
+    if why is None:
+        return True
+    reason = why if isinstance(why, str) else why.reason
+    os.replace(path, path.with_suffix(".json.stale"))
+    print(f"{path}: {reason}; moved to {path.name}.stale, tuning again", file=sys.stderr)
+    return False
+
+
 def _canonical_command(argv: list[str]) -> str:
     """The command that regenerates the page (without --log and --report-only)."""
     out, skip = [], False
@@ -151,11 +222,16 @@ def _benchmark(args: argparse.Namespace) -> int:
     presets_path = out / "presets.json"
     timing_path = out / "timing.json"
     timing = json.loads(timing_path.read_text()) if timing_path.exists() else {}
+    names = list(args.controllers or FAMILIES)
+    plan = tuning_plan(args.robots, args.plants, names, args.trials, args.seed)
     if args.report_only:
+        if not presets_path.exists():
+            raise FtcPinError(f"{presets_path}: no presets; run ftc-pin benchmark first")
+        _check_held_out(out, _held_out_plan(args, json.loads(presets_path.read_text())))
         rows = _read_rows(out / "held_out.csv")
     else:
         t_tune = time.perf_counter()
-        if args.retune or not presets_path.exists():
+        if args.retune or not _presets_current(presets_path, plan):
             tune(
                 args.robots,
                 args.plants,
@@ -175,7 +251,7 @@ def _benchmark(args: argparse.Namespace) -> int:
             controllers=args.controllers,
             workers=args.workers,
         )
-        _write_rows(out / "held_out.csv", rows)
+        _write_held_out(out, rows, _held_out_plan(args, json.loads(presets_path.read_text())))
         timing["eval_s"] = time.perf_counter() - t_eval
         timing_path.write_text(json.dumps(timing))
     doc = json.loads(presets_path.read_text())

@@ -9,11 +9,16 @@ is tuned by Optuna's TPE sampler (seeded) over its log-scaled box:
   training cases (:func:`~ftc_pin.studies.benchmark.cases.cases` ``"train"``),
   i.e. ``trials x len(train cases)`` simulations per family;
 - every trial is stored as it finishes (``<out>/<robot>_<plant>/<family>/NNN.json``),
-  so an interrupted tuning resumes: stored trials are given back to the sampler.
+  sealed (:mod:`~ftc_pin.studies.provenance`) for its robot, plant, family, box
+  and seed, so an interrupted tuning resumes: stored trials that the code in use
+  computed for the same tuning are given back to the sampler; a broken, edited,
+  foreign or stale one is renamed (``NNN.bad``, ``.foreign``, ``.stale``) and its
+  trial is run again.
 
 The families are tuned in parallel on the shared runner, one family per worker.
 The best parameters are written as a preset with their provenance (command,
-budget, objective, seed, date) to ``<out>/presets.json``.
+budget, objective, seed, date) to ``<out>/presets.json``, sealed for the tuning
+plan (:func:`tuning_plan`).
 """
 
 from __future__ import annotations
@@ -23,17 +28,19 @@ import json
 import math
 import os
 import platform
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ...exceptions import FtcPinError, GainError
+from ..provenance import digest, seal, why_not_current
 from ..runner import run_all
 from .cases import cases
 from .evaluate import run_case
 from .families import FAMILIES, family
 
-__all__ = ["OBJECTIVE", "tune", "tune_family"]
+__all__ = ["OBJECTIVE", "load_presets", "tune", "tune_family", "tuning_plan"]
 
 OBJECTIVE = (
     "mean over the training cases of: worst |z| after the fault onset [rad, capped at 1] "
@@ -57,6 +64,56 @@ def _write(path: Path, obj: Any) -> None:
     os.replace(tmp, path)
 
 
+def tuning_plan(
+    robots: Sequence[str], plants: Sequence[str], controllers: Sequence[str], trials: int, seed: int
+) -> str:
+    """The digest of a tuning: what :func:`tune` was asked, with each family's box."""
+    boxes = {n: family(n).space for n in controllers}
+    return digest(
+        {
+            "robots": list(robots),
+            "plants": list(plants),
+            "boxes": boxes,
+            "trials": trials,
+            "seed": seed,
+            "objective": OBJECTIVE,
+        }
+    )
+
+
+def _trial_plan(robot: str, plant: str, name: str, space: Any, seed: int) -> str:
+    return digest({"robot": robot, "plant": plant, "family": name, "box": space, "seed": seed})
+
+
+def _stored_trials(folder: Path, plan: str) -> list[dict[str, Any]]:
+    """The trials of ``folder`` the code in use computed for ``plan``; the others renamed."""
+    done, apart = [], {}
+    for p in sorted(folder.glob("[0-9][0-9][0-9].json")):
+        try:
+            rec = json.loads(p.read_text())
+            why = why_not_current(rec, plan)
+            kind, reason = ("ok", "") if why is None else why
+            if why is None:
+                rec["params"] = {str(k): float(v) for k, v in rec["params"].items()}
+                rec["cost"] = float(rec["cost"])
+                rec["number"] = int(rec["number"])
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            kind, reason = "bad", f"not a trial record ({type(exc).__name__}: {exc})"
+        if kind == "ok":
+            done.append(rec)
+            continue
+        suffix = "bad" if kind in ("unsealed", "edited") else kind
+        os.replace(p, p.with_suffix(f".{suffix}"))
+        apart.setdefault(reason, []).append(p.name)
+    for reason, names in apart.items():
+        warnings.warn(
+            f"{folder}: {len(names)} trial(s) set apart ({', '.join(names[:3])}"
+            f"{' ...' if len(names) > 3 else ''}): {reason}; run again",
+            stacklevel=2,
+        )
+    return done
+
+
 def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
     """Tune one family (runs in one process): ``(robot, plant, family, trials, seed, out)``."""
     robot, plant, name, trials, seed, out = args
@@ -70,21 +127,18 @@ def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
         for k, (lo, hi, _) in fam.space.items()
     }
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
-    done = []
-    for p in sorted(folder.glob("[0-9][0-9][0-9].json")):
-        try:
-            rec = json.loads(p.read_text())
-            study.add_trial(
-                optuna.trial.create_trial(
-                    params=rec["params"], distributions=dists, value=rec["cost"]
-                )
-            )
-            done.append(rec)
-        except (ValueError, KeyError):
-            p.rename(p.with_suffix(".bad"))  # a broken record is recomputed
-    if not done:
+    plan = _trial_plan(robot, plant, name, fam.space, seed)
+    done = _stored_trials(folder, plan)
+    for rec in done:
+        study.add_trial(
+            optuna.trial.create_trial(params=rec["params"], distributions=dists, value=rec["cost"])
+        )
+    if not any(r["number"] == 0 for r in done):
         study.enqueue_trial({k: v[2] for k, v in fam.space.items()})
-    for number in range(len(done), trials):
+    taken = {r["number"] for r in done}
+    free = (n for n in range(len(taken) + trials + 1) if n not in taken)  # set-apart ones first
+    while len(done) < trials:
+        number = next(free)
         trial = study.ask(dists)
         rows = [run_case((name, trial.params, c)) for c in train]
         value = sum(r["cost"] for r in rows) / len(rows)
@@ -96,8 +150,9 @@ def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
             "recovered": sum(bool(r["recovered"]) for r in rows if not r["healthy"]),
             "runs": len(rows),
         }
-        _write(folder / f"{number:03d}.json", rec)
+        _write(folder / f"{number:03d}.json", seal(rec, plan))
         done.append(rec)
+    done.sort(key=lambda r: r["number"])
     best = min(done, key=lambda r: r["cost"])
     return {
         "robot": robot,
@@ -105,7 +160,7 @@ def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
         "controller": name,
         "params": best["params"],
         "cost": best["cost"],
-        "for_robot_cost": done[0]["cost"],
+        "for_robot_cost": done[0]["cost"] if done[0]["number"] == 0 else math.nan,
         "trials": len(done),
         "train_runs": len(train),
     }
@@ -150,6 +205,7 @@ def tune(
         },
         "presets": results,
     }
+    doc = seal(doc, tuning_plan(robots, plants, names, trials, seed))
     _write(out / "presets.json", doc)
     return doc
 

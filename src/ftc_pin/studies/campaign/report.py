@@ -3,20 +3,28 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 from ...exceptions import CampaignError
-from .storage import pandas, rows_dir, write_table
+from .storage import load_plan, load_rows, pandas, rows_dir, write_table
 
 __all__ = ["report", "summarize"]
 
 
 def summarize(df):
-    """Per robot, plant and controller: runs, recovery rate, median times and errors."""
+    """Per robot, plant and controller: runs, recovery rate, median times and errors.
+
+    ``faulted runs`` and ``healthy runs`` count every run; the recovery rate and
+    the medians are over the faulted runs (the medians over those that did not
+    diverge or fail), ``healthy recovered`` counts the healthy runs that met the
+    same bands.
+    """
     pd = pandas()
-    faulted = df[df["fault_kind"] != "none"]
     rows: list[dict[str, object]] = []
-    for (robot, plant, ctrl), g in faulted.groupby(["robot", "plant", "controller"], sort=True):
+    for (robot, plant, ctrl), all_runs in df.groupby(["robot", "plant", "controller"], sort=True):
+        g = all_runs[all_runs["fault_kind"] != "none"]
+        healthy = all_runs[all_runs["fault_kind"] == "none"]
         ok = g[g["status"] == "ok"]
         rec = g["recovered"].astype(bool)
         rows.append(
@@ -24,8 +32,10 @@ def summarize(df):
                 "robot": robot,
                 "plant": plant,
                 "controller": ctrl,
-                "runs": len(g),
-                "diverged or failed": int((g["status"] != "ok").sum()),
+                "faulted runs": len(g),
+                "healthy runs": len(healthy),
+                "healthy recovered": int(healthy["recovered"].astype(bool).sum()),
+                "diverged or failed": int((all_runs["status"] != "ok").sum()),
                 "recovery rate": float(rec.mean()) if len(g) else math.nan,
                 "median fault-tolerance time [s]": float(
                     ok.loc[ok["recovered"].astype(bool), "fault_tolerance_time"].median()
@@ -41,7 +51,9 @@ def summarize(df):
         "robot",
         "plant",
         "controller",
-        "runs",
+        "faulted runs",
+        "healthy runs",
+        "healthy recovered",
         "diverged or failed",
         "recovery rate",
         "median fault-tolerance time [s]",
@@ -53,13 +65,33 @@ def summarize(df):
 
 
 def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
-    """Write ``summary.md``, ``summary.csv`` and plots from a campaign folder."""
+    """Write ``summary.md``, ``summary.csv`` and plots from a campaign folder.
+
+    Only the rows of the folder's plan (``campaign.json``) that the code in use
+    computed for it are read (see :func:`~ftc_pin.studies.campaign.storage.load_rows`);
+    the others are named in a warning and left in place, not counted.
+
+    Raises:
+        CampaignError: no plan or no current row in the folder.
+    """
     out = Path(out_dir)
     if not rows_dir(out).is_dir():
         raise CampaignError(f"{out}: no rows/ folder; run the campaign first")
-    df = write_table(out)
-    if not len(df):
-        raise CampaignError(f"{out}: rows/ holds no valid row; run the campaign first")
+    plan = load_plan(out)
+    rows = load_rows(out, plan, quarantine=False)
+    if not rows:
+        raise CampaignError(
+            f"{out}: none of the plan's {len(plan)} scenarios has a current row; run the "
+            "campaign again"
+        )
+    if len(rows) < len(plan):
+        warnings.warn(
+            f"{out}: {len(plan) - len(rows)} of the plan's {len(plan)} scenarios have no "
+            "current row (not run yet, or set apart); the report counts the other "
+            f"{len(rows)}; run the campaign again to complete it",
+            stacklevel=2,
+        )
+    df = write_table(out, rows)
     summary = summarize(df)
     files = [out / "summary.csv", out / "summary.md"]
     summary.to_csv(files[0], index=False)
@@ -75,6 +107,20 @@ def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
     return files
 
 
+def _slug(text: object) -> str:
+    """A file-name-safe form of a label (``a + 1.5 kg`` -> ``a_1.5_kg``)."""
+    out = "".join(c if c.isalnum() or c in "._-" else "_" for c in str(text))
+    return "_".join(x for x in out.split("_") if x)
+
+
+def _title(fig, text: str, fontsize: float = 10.0) -> None:
+    """A figure title wrapped to the figure's width (about 0.55 em per character)."""
+    import textwrap
+
+    width = max(20, int(fig.get_figwidth() * 72 / (0.55 * fontsize)) - 4)
+    fig.suptitle(textwrap.fill(text, width), fontsize=fontsize)
+
+
 def _plots(df, out: Path) -> list[Path]:
     import numpy as np
 
@@ -84,7 +130,8 @@ def _plots(df, out: Path) -> list[Path]:
     files = []
     faulted = df[df["fault_kind"] != "none"]
     markers = "osD^vP*X"
-    for robot, g in faulted.groupby("robot"):
+    for (robot, plant), g in faulted.groupby(["robot", "plant"]):
+        stem = f"{Path(str(robot)).stem}_{_slug(plant)}"
         joints = sorted(g["fault_joint"].unique())
         ncol = min(4, len(joints))
         nrow = -(-len(joints) // ncol)
@@ -93,7 +140,7 @@ def _plots(df, out: Path) -> list[Path]:
             fig, axes = plt.subplots(
                 nrow,
                 ncol,
-                figsize=(3.3 * ncol, 2.6 * nrow + 0.6),
+                figsize=(max(3.3 * ncol, 5.0), 2.6 * nrow + 0.9),
                 squeeze=False,
                 sharey=True,
                 layout="constrained",
@@ -128,11 +175,12 @@ def _plots(df, out: Path) -> list[Path]:
             fig.legend(
                 handles, labels, loc="outside lower center", ncol=min(len(ctrls), 5), fontsize=8
             )
-            fig.suptitle(
-                f"{robot}: recovery against fault factor "
-                f"(|z| and |z'| back in their bands for good)"
+            _title(
+                fig,
+                f"{robot}, {plant} plant: recovery against fault factor "
+                f"(|z| and |z'| back in their bands for good)",
             )
-            p = out / f"recovery_vs_factor_{Path(str(robot)).stem}.png"
+            p = out / f"recovery_vs_factor_{stem}.png"
             fig.savefig(p)
             plt.close(fig)
             files.append(p)
@@ -181,8 +229,8 @@ def _plots(df, out: Path) -> list[Path]:
                     va="center",
                 )
             ax.set_xlabel("fault-tolerance time of runs that left the bands and came back [s]")
-            fig.suptitle(f"{robot}: fault-tolerance time (dots: runs, bar: median)")
-            p = out / f"fault_tolerance_time_{Path(str(robot)).stem}.png"
+            _title(fig, f"{robot}, {plant} plant: fault-tolerance time (dots: runs, bar: median)")
+            p = out / f"fault_tolerance_time_{stem}.png"
             fig.savefig(p)
             plt.close(fig)
             files.append(p)

@@ -3,14 +3,17 @@
 :func:`run_scenario` turns a :class:`~ftc_pin.studies.campaign.spec.ScenarioSpec`
 into its :class:`~ftc_pin.Scenario`, runs it and returns its row; a run that
 diverges or fails becomes a row marked as such. :func:`run_campaign` validates
-the whole plan first, runs the scenarios that have no valid row yet (and, by
-default, retries the failed ones) on :func:`ftc_pin.studies.runner.run_all`,
-and writes each row as soon as it arrives, so an interrupted campaign resumes.
+the whole plan first, writes it to ``campaign.json`` (every scenario's id, the
+digest of its recipe and its parameter columns, sealed), runs the scenarios
+that have no current row yet (and, by default, retries the failed ones) on
+:func:`ftc_pin.studies.runner.run_all`, and writes each row as soon as it
+arrives, so an interrupted campaign resumes. A row is current when the code in
+use computed it for the same recipe (:mod:`ftc_pin.studies.provenance`); an
+edited, foreign or stale row is set apart and recomputed.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -20,11 +23,23 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import CampaignError, DivergenceError
+from ..provenance import digest
 from ..runner import run_all
 from .spec import Campaign, ScenarioSpec
-from .storage import load_rows, rows_dir, write_row, write_series, write_table
+from .storage import Planned, load_rows, rows_dir, write_plan, write_row, write_series, write_table
 
-__all__ = ["CampaignResult", "run_campaign", "run_scenario"]
+__all__ = ["CampaignResult", "run_campaign", "run_scenario", "scenario_digest"]
+
+
+def scenario_digest(spec: ScenarioSpec) -> str:
+    """The SHA-256 of a scenario's full recipe (every field but ``keep_series``)."""
+    d = asdict(spec)
+    d.pop("keep_series")
+    return digest(d)
+
+
+def _plan(specs: list[ScenarioSpec]) -> dict[str, Planned]:
+    return {s.id: Planned(scenario_digest(s), s.params()) for s in specs}
 
 
 def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str, Any]:
@@ -188,8 +203,9 @@ def run_campaign(
             "controller, fault and onset); remove the duplicate from the grid or the draws"
         )
     rows_dir(out).mkdir(parents=True, exist_ok=True)
-    (out / "campaign.json").write_text(json.dumps(asdict(campaign), indent=1, default=str))
-    done = {r["scenario"]: r for r in load_rows(out)}
+    plan = _plan(specs)
+    write_plan(out, asdict(campaign), plan)
+    done = {r["scenario"]: r for r in load_rows(out, plan)}
     if retry_failed:
         done = {k: r for k, r in done.items() if r["status"] != "failed"}
     todo = [s for s in specs if s.id not in done]
@@ -206,9 +222,8 @@ def run_campaign(
             desc=f"campaign {campaign.name}",
             progress=progress,
         ):
-            write_row(out, row)
+            write_row(out, row, plan[row["scenario"]].digest)
             computed.append(str(row["scenario"]))
     finally:
-        wanted = set(ids)
-        df = write_table(out, [r for r in load_rows(out) if r["scenario"] in wanted])
+        df = write_table(out, load_rows(out, plan))
     return CampaignResult(df, out, computed, reused, time.perf_counter() - t0)
