@@ -178,6 +178,12 @@ def test_campaign_report_counts_only_the_plans_rows(done, tmp_path):
     shutil.copy(tmp_path / "o2" / "rows" / f"{foreign}.json", out / "rows")
     with pytest.warns(UserWarning, match=r"1 row file\(s\) of scenarios that are not in this plan"):
         report(out, figures=False)
+    _, plan_digest = load_plan(out)
+    assert (
+        "Computed from 2 of the plan's 2 rows, every one sealed by ftc_pin"
+        in (out / "summary.md").read_text()
+    )
+    assert f"for plan {plan_digest[:12]}" in (out / "summary.md").read_text()
     summary = pd.read_csv(out / "summary.csv")
     expected = res.summary()
     assert summary["faulted runs"].tolist() == expected["faulted runs"].tolist() == [2]

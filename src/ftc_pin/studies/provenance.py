@@ -35,6 +35,7 @@ __all__ = [
     "code_identity",
     "digest",
     "seal",
+    "stamp",
     "why_not_current",
 ]
 
@@ -129,3 +130,14 @@ def why_not_current(record: Mapping[str, Any], plan_digest: str) -> NotCurrent |
             "stale", f"it was computed by other code (ftc_pin {version} with another source digest)"
         )
     return None
+
+
+def stamp(plan_digest: str, rows: int, planned: int | None = None) -> str:
+    """The provenance line of a published table: the code and the plan its rows come from."""
+    version, code = code_identity()
+    of = f" of the plan's {planned}" if planned is not None else ""
+    return (
+        f"Computed from {rows}{of} rows, every one sealed by ftc_pin {version} "
+        f"(source SHA-256 {code[:12]}) for plan {plan_digest[:12]} "
+        "(`ftc_pin.studies.provenance`)."
+    )

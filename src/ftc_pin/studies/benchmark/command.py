@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ...argtypes import positive_int
 from ...exceptions import FtcPinError
-from ..provenance import digest, seal, why_not_current
+from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
 from .families import FAMILIES
 from .report import evaluate_all, summarize, write_report
@@ -257,7 +257,11 @@ def _benchmark(args: argparse.Namespace) -> int:
     doc = json.loads(presets_path.read_text())
     summary = summarize(rows)
     if args.doc:
-        path = write_report(summary, doc, args.doc, command=command, timing=timing, rows=rows)
+        held = json.loads((out / "held_out.json").read_text())
+        line = stamp(held["plan_digest"], len(rows))
+        path = write_report(
+            summary, doc, args.doc, command=command, timing=timing, rows=rows, provenance=line
+        )
         print(f"wrote {path}")
     for s in summary:
         print(

@@ -238,8 +238,13 @@ def write_report(
     command: str,
     timing: Mapping[str, float],
     rows: Sequence[Mapping[str, Any]] | None = None,
+    provenance: str = "",
 ) -> Path:
-    """Write the benchmark page: verdict first, then one table per robot and plant."""
+    """Write the benchmark page: verdict first, then one table per robot and plant.
+
+    ``provenance``: the line that says which code and plan the rows come from
+    (:func:`ftc_pin.studies.provenance.stamp`), printed under the command.
+    """
     path = Path(path)
     ftc = {n for n, f in FAMILIES.items() if f.passive_ftc or f.active}
     tuned = [s for s in summary if s["tuning"] == "tuned"]
@@ -252,6 +257,7 @@ def write_report(
         "",
         f"Regenerate with `{command}` (wall time on this 2-core machine: {wall}).",
         "",
+        *([provenance, ""] if provenance else []),
         "## Verdict",
         "",
     ]

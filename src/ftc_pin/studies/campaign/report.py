@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 
 from ...exceptions import CampaignError
+from ..provenance import stamp
 from .storage import load_plan, load_rows, pandas, rows_dir, write_table
 
 __all__ = ["report", "summarize"]
@@ -77,7 +78,7 @@ def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
     out = Path(out_dir)
     if not rows_dir(out).is_dir():
         raise CampaignError(f"{out}: no rows/ folder; run the campaign first")
-    plan = load_plan(out)
+    plan, plan_digest = load_plan(out)
     rows = load_rows(out, plan, quarantine=False)
     if not rows:
         raise CampaignError(
@@ -101,6 +102,7 @@ def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
         for v in r.values:
             cells.append(f"{v:.3g}" if isinstance(v, float) else str(v))
         lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", stamp(plan_digest, len(rows), len(plan))]
     files[1].write_text("\n".join(lines) + "\n")
     if figures:
         files += _plots(df, out)

@@ -154,8 +154,8 @@ def write_plan(out: str | Path, campaign: Mapping[str, Any], plan: Mapping[str, 
     os.replace(tmp, path)
 
 
-def load_plan(out_dir: str | Path) -> dict[str, Planned]:
-    """The plan a campaign folder was run for (``campaign.json``), checked.
+def load_plan(out_dir: str | Path) -> tuple[dict[str, Planned], str]:
+    """The plan a campaign folder was run for (``campaign.json``), checked, and its digest.
 
     Raises:
         CampaignError: no plan, or one that was edited or written by other code.
@@ -180,7 +180,7 @@ def load_plan(out_dir: str | Path) -> dict[str, Planned]:
             f"{path}: {why.reason}; run the campaign again (ftc-pin campaign PLAN.toml --out "
             f"{Path(out_dir)}) to recompute its rows"
         )
-    return plan
+    return plan, str(doc["plan_digest"])
 
 
 def _same(a: Any, b: Any) -> bool:
