@@ -7,7 +7,15 @@ from pathlib import Path
 
 from .exceptions import FtcPinError
 
-__all__ = ["check_out_dir", "check_out_file", "positive_float", "positive_int", "why"]
+__all__ = [
+    "check_out_dir",
+    "check_out_file",
+    "listen_host",
+    "out_dir",
+    "positive_float",
+    "positive_int",
+    "why",
+]
 
 
 def positive_int(text: str) -> int:
@@ -28,6 +36,25 @@ def positive_float(text: str) -> float:
     if not (x > 0 and x < float("inf")):
         raise argparse.ArgumentTypeError(f"{text}: expected a finite number > 0")
     return x
+
+
+def listen_host(text: str) -> str:
+    """An address this machine can listen on (``--host``), checked before any work."""
+    from .meshcat_server import check_host
+
+    try:
+        return check_host(text)
+    except FtcPinError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def out_dir(text: str) -> str:
+    """A folder we can create or write into (``--out``): :func:`check_out_dir` as a type."""
+    try:
+        check_out_dir(text, flag="")
+    except FtcPinError as exc:
+        raise argparse.ArgumentTypeError(str(exc).lstrip()) from None
+    return text
 
 
 def why(exc: OSError) -> str:

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from .argtypes import check_out_dir as _check_out_dir
 from .argtypes import check_out_file as _check_out_file
-from .argtypes import positive_float, positive_int
+from .argtypes import listen_host, positive_float, positive_int
 from .argtypes import why as _why
 from .exceptions import FtcPinError
 from .robot.loading import BUNDLED_ROBOTS, load_robot
@@ -85,6 +86,12 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: plans above this many scenarios, or this many seconds of estimated wall time, print
+#: their estimate (:meth:`~ftc_pin.studies.campaign.Campaign.estimate`) before they start
+_LARGE_PLAN = 200
+_LONG_PLAN = 600.0
+
+
 def _campaign(args: argparse.Namespace) -> int:
     from .studies.campaign import load_campaign, report, run_campaign
 
@@ -95,9 +102,24 @@ def _campaign(args: argparse.Namespace) -> int:
             print(f"wrote {path}")
         print((Path(args.dir) / "summary.md").read_text())
         return 0
+    from .exceptions import CampaignError
+    from .studies.campaign.spec import MAX_SCENARIOS
+
     campaign = load_campaign(args.plan)
     out = Path(args.out or f"campaign-{campaign.name}")
     _check_out_dir(str(out))
+    try:  # the whole plan, before the first run (run_campaign checks it again: robots cached)
+        campaign.check()
+        estimate = campaign.estimate(keep_series=args.keep_series)
+    except CampaignError as exc:
+        raise CampaignError(f"{args.plan}: {exc}") from None
+    workers = args.workers or os.cpu_count() or 1
+    if estimate.scenarios > _LARGE_PLAN or estimate.wall_seconds(workers) > _LONG_PLAN:
+        print(
+            f"campaign {campaign.name}: {estimate.describe(workers)} "
+            f"(the limit is {MAX_SCENARIOS} scenarios)",
+            flush=True,
+        )
     result = run_campaign(
         campaign,
         out,
@@ -148,6 +170,44 @@ def _scheduler_address(text: str) -> str:
     if not 0 < int(m.group(3)) < 65536:
         raise argparse.ArgumentTypeError(f"{text!r}: port {m.group(3)} is not in 1..65535")
     return text.strip()
+
+
+def _report_parser() -> argparse.ArgumentParser:
+    """The usage of ``ftc-pin campaign report DIR`` (parsed by the ``campaign`` parser)."""
+    p = argparse.ArgumentParser(
+        prog="ftc-pin campaign report",
+        description="Summarise a campaign folder written by 'ftc-pin campaign PLAN.toml': "
+        "write summary.md and the plots into DIR, then print the summary.",
+    )
+    p.add_argument("dir", metavar="DIR", help="the campaign folder (the --out of the run)")
+    return p
+
+
+class _CampaignHelp(argparse.Action):
+    """``-h``: the campaign's help, or the report's after ``campaign report``."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, **kw):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if getattr(namespace, "plan", None) == "report":
+            _report_parser().print_help()
+        else:
+            parser.print_help()
+        parser.exit()
+
+
+class _ReportDir(argparse.Action):
+    """The second positional: only ``campaign report`` takes one."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        plan = getattr(namespace, "plan", None)
+        if values is not None and plan != "report":
+            parser.error(
+                f"unexpected argument {values!r} after {plan}: only "
+                "'ftc-pin campaign report DIR' takes a second argument"
+            )
+        setattr(namespace, self.dest, values)
 
 
 def _setup_logging(path: str | None) -> list[logging.Handler]:
@@ -264,6 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--view", action="store_true", help="also play it in a live MeshCat view")
     p.add_argument(
         "--host",
+        type=listen_host,
         default="127.0.0.1",
         help="with --view: the address the live viewer listens on (default: 127.0.0.1; "
         "another one makes it reachable from the network)",
@@ -275,9 +336,20 @@ def build_parser() -> argparse.ArgumentParser:
         "campaign",
         help="run a fault campaign (TOML) locally or on a Dask cluster; "
         "'campaign report DIR' summarises one",
+        description="Run a fault campaign (a TOML plan, docs/campaigns.md), validated as a "
+        "whole before the first run. 'ftc-pin campaign report DIR' summarises a campaign "
+        "folder instead (ftc-pin campaign report --help).",
+        add_help=False,
     )
+    p.add_argument("-h", "--help", action=_CampaignHelp, help="show this help message and exit")
     p.add_argument("plan", help="the campaign's TOML file, or 'report'")
-    p.add_argument("dir", nargs="?", default=None, help="with 'report': the campaign folder")
+    p.add_argument(
+        "dir",
+        nargs="?",
+        default=None,
+        action=_ReportDir,
+        help="with 'report': the campaign folder",
+    )
     p.add_argument("--out", default=None, help="output folder (default: campaign-NAME)")
     p.add_argument(
         "--scheduler",

@@ -39,7 +39,7 @@ from .references import Reference
 from .runtime.loop import ControlLoop, Monitor, drive
 from .runtime.safety import SafetyLimits, Trip
 from .sim.log import LogError, save_result
-from .sim.loop import check_loop, result_from_record
+from .sim.loop import check_loop, fault_tuple, result_from_record
 from .sim.result import SimulationResult
 
 __all__ = ["run", "software_versions"]
@@ -78,7 +78,7 @@ def run(
     reference: Reference,
     *,
     duration: float,
-    faults: Sequence[ActuatorFault] = (),
+    faults: Sequence[ActuatorFault] | ActuatorFault = (),
     safety: SafetyLimits | None = None,
     monitor: Monitor | None = None,
     log: str | Path | None = None,
@@ -97,7 +97,8 @@ def run(
         reference: what the arm tracks; it should start where the robot is
             (``backend.current_position()``).
         duration: [s], a whole number of periods.
-        faults: actuator faults injected on the command path (no locks on a robot).
+        faults: actuator faults injected on the command path (no locks on a robot);
+            one fault alone counts as a list of one.
         safety: the safety layer (default: enforce every rule, libfranka's rate).
         monitor: called each period with the measurement and the wire command;
             its detection stops the run when ``safety.stop_on_fault``.
@@ -119,6 +120,7 @@ def run(
     if model is None:
         raise GainError("controller", controller, "a Controller (with its model, dt and update())")
     dt, steps = check_loop(model, controller, reference, backend.dt, duration)
+    faults = fault_tuple("faults", faults)
     if tuple(backend.joint_names) != tuple(model.joint_names):
         raise FaultError(
             f"the backend's joints {tuple(backend.joint_names)} are not the controller "

@@ -10,13 +10,15 @@ from __future__ import annotations
 
 import ipaddress
 import os
+import re
 import select
+import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from .exceptions import FtcPinError
+from .exceptions import ArgumentError, FtcPinError
 
 __all__: list[str] = []
 
@@ -75,6 +77,38 @@ def _is_loopback(host: str) -> bool:
         return False
 
 
+def check_host(host: object, name: str = "host") -> str:
+    """``host`` if this machine can listen on it, else an :class:`ArgumentError` naming it.
+
+    An IP address or a host name that resolves, and that a socket can be bound to
+    here (an address of this machine); checked in milliseconds, before the
+    server is started (which would otherwise wait for its timeout).
+    """
+    expected = "an address of this machine to listen on, such as '127.0.0.1'"
+    if not isinstance(host, str) or not host.strip():
+        raise ArgumentError(name, host, expected)
+    bare = host.strip().strip("[]")
+    try:
+        ipaddress.ip_address(bare)
+    except ValueError:
+        if re.fullmatch(r"[0-9.]+", bare):  # not a host name: a malformed IPv4 address
+            raise ArgumentError(name, host, f"{expected}; it is not a valid IPv4 address") from None
+        try:
+            socket.getaddrinfo(bare, None, type=socket.SOCK_STREAM)
+        except (OSError, UnicodeError) as exc:
+            why = getattr(exc, "strerror", None) or str(exc)
+            raise ArgumentError(name, host, f"{expected}; it does not resolve ({why})") from None
+    try:
+        infos = socket.getaddrinfo(bare, 0, type=socket.SOCK_STREAM)
+        family, kind, proto, _, address = infos[0]
+        with socket.socket(family, kind, proto) as sock:
+            sock.bind(address)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ArgumentError(name, host, f"{expected}; binding to it failed ({why})") from None
+    return host
+
+
 def _start_server(host: str, timeout: float = 30.0) -> tuple[subprocess.Popen, str, str]:
     """Start a MeshCat server bound to ``host``; return (process, zmq_url, web_url)."""
     proc = subprocess.Popen(
@@ -91,7 +125,9 @@ def _start_server(host: str, timeout: float = 30.0) -> tuple[subprocess.Popen, s
         while len(urls) < 2:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise FtcPinError(f"the MeshCat server did not start within {timeout:g} s")
+                raise FtcPinError(
+                    f"the MeshCat server on {host} did not start within {timeout:g} s"
+                )
             ready, _, _ = select.select([fd], [], [], left)
             if not ready:
                 continue

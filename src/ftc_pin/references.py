@@ -204,7 +204,19 @@ class MinimumJerkPath(Reference):
         segment: float | Sequence[float],
         t0: float = 0.0,
     ) -> None:
-        w = np.asarray(waypoints, dtype=float)
+        try:
+            w = np.asarray(waypoints, dtype=float)
+        except (TypeError, ValueError):  # ragged rows, or entries that are not numbers
+            try:
+                lengths = f" (their lengths: {[len(x) for x in waypoints]})"  # type: ignore[arg-type]
+            except TypeError:
+                lengths = ""
+            shown = repr(waypoints)
+            shown = shown if len(shown) <= 120 else shown[:117] + "..."
+            raise FaultError(
+                f"waypoints = {shown}: expected (m >= 2, n) finite joint positions, every "
+                f"waypoint a list of the same n numbers{lengths}"
+            ) from None
         if w.ndim != 2 or w.shape[0] < 2 or not np.all(np.isfinite(w)):
             raise FaultError(
                 f"waypoints has shape {w.shape}; expected (m >= 2, n) finite joint positions"

@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import FtcPinError
-from .meshcat_server import _is_loopback, _start_server, _stop, _Window
+from .meshcat_server import _is_loopback, _start_server, _stop, _Window, check_host
 
 if TYPE_CHECKING:  # pragma: no cover
     from .robot.model import Robot
@@ -176,6 +176,7 @@ class FaultViewer:
         elif zmq_url is not None:
             window = _Window(zmq_url, None)
         else:
+            check_host(host)
             if not _is_loopback(host):
                 warnings.warn(
                     f"the MeshCat viewer listens on {host}: it is reachable from the network, "

@@ -177,7 +177,7 @@ class SimulatedRobot(RobotBackend):
         drive = actuators or Actuators()
         stages: list[ActuationStage] = []
         if not drive.ideal or holders:
-            stages += drive_stages(drive, n, dt, plant.effort_limit, holders or None)
+            stages += drive_stages(drive, n, dt, plant.effort_limit, holders or None, steps=steps)
         if bound:
             stages.append(ActuatorFaults(n, bound))
         if lockers:
@@ -192,7 +192,9 @@ class SimulatedRobot(RobotBackend):
         # the measurement path
         reads = (sensors is not None and not sensors.ideal) or bool(sensed)
         #: the stages on the measurement path, in order
-        measured = list(sensor_stages(sensors or Sensors(), sensed, n, dt)) if reads else []
+        measured = (
+            list(sensor_stages(sensors or Sensors(), sensed, n, dt, steps=steps)) if reads else []
+        )
         for st in measurement_stages:
             if not isinstance(st, MeasurementStage):
                 raise GainError("measurement_stages", st, "MeasurementStage objects")

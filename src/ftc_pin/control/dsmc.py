@@ -26,7 +26,7 @@ from ..robot.model import Robot
 from .base import Controller
 from .gains import DSMCGains
 from .law import DEAD_ZONES, dsmc_step, pack_parameters
-from .workspace import design, layer_scale_bound
+from .workspace import design_for, layer_scale_bound
 
 __all__ = ["AdaptiveDSMC", "DSMCOptions", "DeadZoneNorm", "FixedDSMC", "Law"]
 
@@ -262,7 +262,7 @@ class AdaptiveDSMC(Controller):
         scales: ``omega_scale`` (l), ``rho_scale`` (rho1, rho2), ``beta``,
         ``K0_fraction`` (K0 over the median effort) and ``layer_scale`` (c).
         """
-        d = design(robot, dt, **design_options)
+        d = design_for(cls, robot, dt, design_options)
         lw = d.omega * omega_scale
         w = float(np.median(lw))
         gains = DSMCGains(

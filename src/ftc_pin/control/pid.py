@@ -23,7 +23,7 @@ import numpy as np
 from ..exceptions import GainError
 from ..robot.model import Robot
 from .baselines import _has_limits, _ModelBased, _per_joint, _vector
-from .workspace import design
+from .workspace import design_for
 
 __all__ = ["ComputedTorquePID", "PIDGains"]
 
@@ -106,7 +106,7 @@ class ComputedTorquePID(_ModelBased):
         clamped to half the effort limit's acceleration, ki I <= 0.5 tau_max / h_max.
         ``omega_scale`` scales omega, ``ki_scale`` the integral gain.
         """
-        d = design(robot, dt, **design_options)
+        d = design_for(cls, robot, dt, design_options)
         w = d.omega * omega_scale
         ilim = 0.5 * d.effort / np.asarray(d.stats.h_max)
         gains = PIDGains(

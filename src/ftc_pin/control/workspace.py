@@ -33,15 +33,24 @@ Robots without effort limits use ``default_effort`` [N m].
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from ..exceptions import GainError
+from ..exceptions import ArgumentError, GainError
 from ..robot.model import Robot
 
-__all__ = ["Design", "WorkspaceStats", "design", "layer_scale_bound", "workspace_stats"]
+__all__ = [
+    "Design",
+    "WorkspaceStats",
+    "design",
+    "design_for",
+    "layer_scale_bound",
+    "workspace_stats",
+]
 
 
 @dataclass(frozen=True)
@@ -169,3 +178,28 @@ def layer_scale_bound(robot: Robot, *, samples: int = 64, seed: int = 0) -> floa
     if not isinstance(robot, Robot):
         raise GainError("robot", robot, "a Robot from ftc_pin.load_robot")
     return _layer_bound(robot, int(samples), int(seed))
+
+
+def _keywords(function: object) -> tuple[str, ...]:
+    return tuple(
+        name
+        for name, p in inspect.signature(function).parameters.items()  # type: ignore[arg-type]
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    )
+
+
+def design_for(cls: type, robot: Robot, dt: float, options: Mapping[str, object]) -> Design:
+    """:func:`design` for ``cls.for_robot``, refusing a keyword that neither takes.
+
+    Raises:
+        ArgumentError: naming the first unknown keyword, its value and every accepted one.
+    """
+    accepted = _keywords(cls.for_robot) + _keywords(design)  # type: ignore[attr-defined]
+    unknown = [k for k in options if k not in accepted]
+    if unknown:
+        raise ArgumentError(
+            unknown[0],
+            options[unknown[0]],
+            f"a keyword argument of {cls.__name__}.for_robot: one of {', '.join(accepted)}",
+        )
+    return design(robot, dt, **options)  # type: ignore[arg-type]

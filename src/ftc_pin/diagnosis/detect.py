@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..exceptions import GainError
+from ..exceptions import ArgumentError, GainError
 from ..robot.model import Robot
 from ..sim.result import SimulationResult
 from .estimate import fit_fault, loe_estimate, sliding_loe_estimate
@@ -416,10 +416,15 @@ def diagnose(
         detector: :class:`DetectorSettings`.
 
     Raises:
+        ArgumentError: ``result`` is not a :class:`~ftc_pin.SimulationResult`.
         GainError: no thresholds, or a gain other than the one the thresholds were calibrated for.
     """
     from dataclasses import replace
 
+    if not isinstance(result, SimulationResult):
+        raise ArgumentError(
+            "result", result, "a SimulationResult (from ftc_pin.simulate, run or load_result)"
+        )
     if thresholds is None:
         raise GainError("thresholds", None, "Thresholds from calibrate_thresholds, or values [N m]")
     if settings is None and isinstance(thresholds, Thresholds):

@@ -54,6 +54,7 @@ import pinocchio as pin
 from ..exceptions import GainError
 from ..plant.actuators import ActuatorChain, Actuators, whole_periods
 from ..plant.sensors import Sensors
+from ..plant.stages.delay import delay_steps
 from ..robot.model import Robot
 from ..robot.terms import Terms
 
@@ -122,7 +123,11 @@ class SensorMatch:
         fc = None if sensors is None else sensors.velocity_cutoff
         self.alpha = float(-np.expm1(-2.0 * np.pi * fc * dt)) if fd and fc else 1.0
         self.average = bool(fd)
-        self.delay = 0 if sensors is None else whole_periods("sensors.delay", sensors.delay, dt)
+        self.delay = 0
+        if sensors is not None:
+            self.delay = delay_steps(
+                "sensors.delay", whole_periods("sensors.delay", sensors.delay, dt)
+            )
         if start not in ("first", "zero"):
             raise GainError("start", start, "'first' or 'zero'")
         self.start = start

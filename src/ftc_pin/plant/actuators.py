@@ -43,6 +43,8 @@ def _nonneg_vector(name: str, value: object, unit: str) -> float | tuple[float, 
     """None, a number >= 0 or a tuple of them; NaN and negatives are refused by name."""
     if value is None:
         return None
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
     if isinstance(value, (list, tuple, np.ndarray)):
         out = []
         for i, x in enumerate(value):
@@ -59,8 +61,11 @@ def _nonneg_vector(name: str, value: object, unit: str) -> float | tuple[float, 
     return x
 
 
-def whole_periods(name: str, seconds: float, dt: float) -> int:
-    """``seconds`` as a whole number of periods ``dt``, or an error naming the nearest valid one."""
+def whole_periods(name: str, seconds: float, dt: float, most: int | None = None) -> int:
+    """``seconds`` as a whole number of periods ``dt``, or an error naming the nearest valid one.
+
+    With ``most`` (the run's periods), a delay longer than the run is refused too.
+    """
     k = int(round(seconds / dt))
     if not math.isclose(k * dt, seconds, rel_tol=1e-9, abs_tol=1e-12):
         near = max(k, 0) * dt
@@ -69,7 +74,25 @@ def whole_periods(name: str, seconds: float, dt: float) -> int:
             seconds,
             f"a whole number of control periods dt = {dt:g} s; the nearest is {near:g} s",
         )
+    if most is not None and k > most:
+        raise GainError(
+            name,
+            seconds,
+            f"a delay no longer than the run, {most} periods of {dt:g} s = {most * dt:g} s",
+        )
     return k
+
+
+def _positive_rate(value: float | tuple[float, ...] | None) -> None:
+    """A rate limit of 0 would freeze the command: refuse it by name."""
+    if value is None:
+        return
+    for i, x in enumerate(value if isinstance(value, tuple) else (value,)):
+        if not x > 0.0:
+            name = f"rate_limit[{i}]" if isinstance(value, tuple) else "rate_limit"
+            raise GainError(
+                name, x, "a rate limit > 0 N m/s (0 would freeze the torque), or None for none"
+            )
 
 
 @dataclass(frozen=True)
@@ -79,7 +102,7 @@ class Actuators:
     Attributes:
         effort_limit: saturation [N m]: None (none), ``"urdf"`` (the plant's URDF
             ``<limit effort>``), a number, or one per joint.
-        rate_limit: largest change of the command [N m/s], None for none; one or per joint.
+        rate_limit: largest change of the command [N m/s], > 0 (None for none); one or per joint.
         time_constant: first-order lag of the motor [s], None or 0 for none; one or per joint.
         delay: transport delay [s], a whole number of control periods (checked
             by :func:`~ftc_pin.simulate` against its ``dt``).
@@ -91,12 +114,19 @@ class Actuators:
     delay: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.effort_limit != "urdf":
+        if isinstance(self.effort_limit, str):
+            if self.effort_limit != "urdf":
+                raise GainError(
+                    "effort_limit",
+                    self.effort_limit,
+                    "None, 'urdf', a number >= 0 N m or one per joint",
+                )
+        else:
             lim = _nonneg_vector("effort_limit", self.effort_limit, "N m")
             object.__setattr__(self, "effort_limit", lim)
-        object.__setattr__(
-            self, "rate_limit", _nonneg_vector("rate_limit", self.rate_limit, "N m/s")
-        )
+        rate = _nonneg_vector("rate_limit", self.rate_limit, "N m/s")
+        _positive_rate(rate)
+        object.__setattr__(self, "rate_limit", rate)
         object.__setattr__(
             self, "time_constant", _nonneg_vector("time_constant", self.time_constant, "s")
         )
@@ -131,15 +161,18 @@ def drive_stages(
     dt: float,
     urdf_effort: np.ndarray,
     holders: Sequence[tuple[ActuatorFault, int]] | None = None,
+    *,
+    steps: int | None = None,
 ) -> list[ActuationStage]:
     """The drive's stages in order (module docstring), one per file in :mod:`ftc_pin.plant.stages`.
 
     ``holders``: the command dropouts, bound to joints; None leaves the hold stage
     out (``()`` keeps one, for :class:`ActuatorChain`'s ``hold`` argument).
+    ``steps``: the run's periods, when known (a longer delay is refused).
     """
     a = actuators
     stages: list[ActuationStage] = []
-    delay_steps = whole_periods("actuators.delay", a.delay, dt)
+    delay_steps = whole_periods("actuators.delay", a.delay, dt, steps)
     if delay_steps:
         stages.append(CommandDelay(delay_steps))
     if holders is not None:

@@ -217,7 +217,24 @@ def _to_xml(urdf: yourdfpy.URDF, note: str) -> bytes:
 
 def _write_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename (readers never
-    see a partial file); nothing is written when the file already holds ``data``."""
+    see a partial file); nothing is written when the file already holds ``data``.
+
+    Raises:
+        ArgumentError: ``path`` cannot be written (its folder cannot be made or
+            written in), naming the path and the reason.
+    """
+    try:
+        _write_file(path, data)
+    except OSError as exc:
+        raise ArgumentError(
+            "path",
+            str(path),
+            f"a file ftc_pin can write: {exc.strerror or type(exc).__name__}"
+            + (f" ({exc.filename})" if exc.filename and str(exc.filename) != str(path) else ""),
+        ) from None
+
+
+def _write_file(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with contextlib.suppress(OSError):
         if path.is_file() and path.read_bytes() == data:
@@ -281,8 +298,8 @@ def make_plant(robot: Robot, change: PlantChange, *, path: str | Path | None = N
             lists the valid ones).
         JointNotFoundError: a joint of ``damping``/``coulomb`` is not a joint
             of ``robot``.
-        ArgumentError: ``robot``, ``change`` or ``path`` of the wrong kind, or a
-            per-link change on a link without mass.
+        ArgumentError: ``robot``, ``change`` or ``path`` of the wrong kind, a
+            ``path`` that cannot be written, or a per-link change on a link without mass.
         UrdfError: the changed URDF does not load with the same joints.
     """
     robot = _check_robot(robot)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..exceptions import GainError
+from ..exceptions import ArgumentError, GainError
 from ..robot.model import Robot
 from .actuators import Actuators
 from .sensors import Sensors
@@ -109,6 +109,19 @@ def franka_like(seed: int = 0) -> PlantPreset:
     )
 
 
+def _rise_time(value: object) -> float:
+    expected = "a rise time > 0 s (the rate limit is effort limit / rise time), or None"
+    if isinstance(value, bool):
+        raise GainError("rise_time", value, expected)
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise GainError("rise_time", value, expected) from None
+    if not (np.isfinite(x) and x > 0):
+        raise GainError("rise_time", value, expected)
+    return x
+
+
 def from_urdf(
     robot: Robot,
     dt: float,
@@ -128,14 +141,18 @@ def from_urdf(
     from the filtered finite difference at a cutoff of 1 / (10 dt) Hz.
 
     Raises:
-        GainError: the robot has joints without effort limits.
+        ArgumentError: ``robot`` is not a :class:`~ftc_pin.Robot` (a name: load it first).
+        GainError: the robot has joints without effort limits, or ``rise_time`` is not > 0.
     """
+    if not isinstance(robot, Robot):
+        hint = f" such as load_robot({robot!r})" if isinstance(robot, str) else ""
+        raise ArgumentError("robot", robot, f"a Robot from ftc_pin.load_robot{hint}")
     lim = robot.effort_limit
     if not np.all(np.isfinite(lim)):
         bad = [n for n, e in zip(robot.joint_names, lim) if not np.isfinite(e)]
         raise GainError("effort_limit", "urdf", f"effort limits on every joint; {bad} have none")
     if rate_limit is None:
-        rise = 10 * dt if rise_time is None else float(rise_time)
+        rise = 10 * dt if rise_time is None else _rise_time(rise_time)
         rate: float | tuple[float, ...] = tuple(float(x) for x in lim / rise)
     else:
         rate = rate_limit

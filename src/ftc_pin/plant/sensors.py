@@ -53,12 +53,13 @@ class Sensors:
 
     Attributes:
         position_noise: standard deviation of the position noise [rad]; one or per joint.
-        velocity_noise: standard deviation of the velocity noise [rad/s] (``"measured"``).
+        velocity_noise: standard deviation of the velocity noise [rad/s]; only with
+            ``velocity="measured"`` (a finite difference has the positions' noise).
         resolution: encoder resolution [rad] (0: none); one or per joint.
         velocity: ``"measured"`` or ``"finite_difference"``.
         velocity_cutoff: low-pass cutoff of the finite difference [Hz]; None: unfiltered.
         delay: measurement delay [s], a whole number of control periods.
-        seed: seed of the noise.
+        seed: seed of the noise, an integer >= 0.
     """
 
     position_noise: float | tuple[float, ...] = 0.0
@@ -91,7 +92,18 @@ class Sensors:
             raise GainError("delay", self.delay, "one finite number >= 0 s")
         object.__setattr__(self, "delay", delay)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
-            raise GainError("seed", self.seed, "an integer")
+            raise GainError("seed", self.seed, "an integer >= 0")
+        if self.seed < 0:  # numpy.random.default_rng refuses it, later and less clearly
+            raise GainError("seed", self.seed, "an integer >= 0")
+        if self.velocity == "finite_difference" and np.any(np.asarray(self.velocity_noise)):
+            # the velocity is made from the measured positions: it has no noise of its own,
+            # the position noise reaches it through the difference
+            raise GainError(
+                "velocity_noise",
+                self.velocity_noise,
+                "0 with velocity='finite_difference' (the velocity is the difference of the "
+                "measured positions: give position_noise, which it carries amplified by 1/dt)",
+            )
 
     @property
     def ideal(self) -> bool:
@@ -104,7 +116,12 @@ class Sensors:
 
 
 def sensor_stages(
-    sensors: Sensors, faults: Sequence[tuple[SensorFault, int]], n: int, dt: float
+    sensors: Sensors,
+    faults: Sequence[tuple[SensorFault, int]],
+    n: int,
+    dt: float,
+    *,
+    steps: int | None = None,
 ) -> list[MeasurementStage]:
     """The sensors' stages in order (module docstring), one per file in :mod:`ftc_pin.plant.stages`.
 
@@ -113,18 +130,17 @@ def sensor_stages(
         faults: sensor faults, bound to joint indices: ``(fault, index)`` pairs.
         n: number of joints.
         dt: control period [s].
+        steps: the run's periods, when known (a longer delay is refused).
     """
     s = sensors
     for f, _ in faults:
         if not isinstance(f, SensorFault):
             raise FaultError(f"sensor faults must be SensorFault objects, got {f!r}")
-    delay_steps = whole_periods("sensors.delay", s.delay, dt)
+    delay_steps = whole_periods("sensors.delay", s.delay, dt, steps)
     qn = _per_joint("position_noise", s.position_noise, n)
     vn = _per_joint("velocity_noise", s.velocity_noise, n)
     res = _per_joint("resolution", s.resolution, n)
-    fd = s.velocity == "finite_difference"
-    if fd:
-        vn = np.zeros(n)  # the velocity is made from the positions: no noise of its own
+    fd = s.velocity == "finite_difference"  # no velocity noise: refused by Sensors
     stages: list[MeasurementStage] = []
     if np.any(qn) or np.any(vn):
         stages.append(SensorNoise(qn, vn, s.seed))

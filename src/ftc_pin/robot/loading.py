@@ -56,6 +56,12 @@ BUNDLED_ROBOTS: Mapping[str, _Preset] = {
         (),
         "double pendulum, continuous joints",
     ),
+    "kinova": _Preset(
+        "kinova_description/robots/kinova.urdf",
+        "example-robot-data",
+        (),
+        "Kinova Jaco 2 (j2s6s200), 6 DOF",
+    ),
 }
 
 

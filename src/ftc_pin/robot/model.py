@@ -21,7 +21,7 @@ import pinocchio as pin
 from ..exceptions import ArgumentError, DimensionError, JointNotFoundError, NonFiniteError
 from .urdf_check import UrdfSummary
 
-__all__ = ["Robot"]
+__all__ = ["Robot", "model_difference"]
 
 _CONTINUOUS_SHORTNAMES = (
     "JointModelRUBX",
@@ -382,3 +382,30 @@ class Robot:
                         break
                     mesh.set("filename", str(found))
         return etree.tostring(root, encoding="unicode")
+
+
+def model_difference(a: Robot, b: Robot) -> str:
+    """The first way two robots' models differ, in a few words; ``""`` when they are the same arm.
+
+    Compares content, not identity (the same URDF loaded twice is the same
+    model): the degrees of freedom, the joint names in order, and each body's
+    mass, centre of mass and rotational inertia (to 1e-9 relative).
+    """
+    if (a.nq, a.nv) != (b.nq, b.nv):
+        return f"nq, nv = {a.nq}, {a.nv} against {b.nq}, {b.nv}"
+    if tuple(a.joint_names) != tuple(b.joint_names):
+        return f"joints {list(a.joint_names)} against {list(b.joint_names)}"
+    ia, ib = a.model.inertias, b.model.inertias
+    if len(ia) != len(ib):  # pragma: no cover - the same movable joints, other bodies
+        return f"{len(ia) - 1} bodies against {len(ib) - 1}"
+    names = list(a.model.names)
+    for i in range(1, len(ia)):
+        x, y = ia[i], ib[i]
+        body = f"the body of joint {names[i]!r}"
+        if not np.isclose(x.mass, y.mass, rtol=1e-9, atol=1e-12):
+            return f"{body} has a mass of {x.mass:.6g} kg against {y.mass:.6g} kg"
+        if not np.allclose(x.lever, y.lever, rtol=1e-9, atol=1e-12):
+            return f"{body} has its centre of mass at {x.lever} against {y.lever}"
+        if not np.allclose(x.inertia, y.inertia, rtol=1e-9, atol=1e-12):
+            return f"{body} has another rotational inertia"
+    return ""

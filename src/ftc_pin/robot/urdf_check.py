@@ -254,7 +254,14 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
     for el in root.iter():
         if isinstance(el, etree._Entity):
             raise UrdfError(path, "uses an XML entity; expected plain URDF", line=el.sourceline)
-    robot_name = root.get("name") or path.stem
+    robot_name = root.get("name") or ""
+    if not robot_name.strip():  # urdfdom refuses it with C++ text on stderr
+        raise UrdfError(
+            path,
+            'has no name attribute; expected <robot name="...">',
+            element="<robot>",
+            line=root.sourceline,
+        )
 
     links: set[str] = set()
     link_lines: dict[str, int] = {}

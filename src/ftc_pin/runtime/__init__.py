@@ -5,7 +5,8 @@
 - :mod:`.injection`: faults on the command path;
 - :mod:`.safety`: the safety layer, by libfranka's rules and the URDF's limits (and
   :mod:`.audit`, the same rules over a whole recorded run);
-- :mod:`.timing`: the tick's per-period timing.
+- :mod:`.timing`: the tick's per-period timing;
+- :mod:`.budget`: the memory a run's record needs, refused past a limit before allocating.
 """
 
 from .audit import audit

@@ -12,8 +12,9 @@ this order:
 5. the safety layer (:mod:`ftc_pin.runtime.safety`), when it acts online;
 6. the recorder appends the period's row.
 
-Inputs are checked once, when the loop is built; the tick itself only checks
-what the controller returned (its size, and that it is finite).
+Inputs are checked once, when the loop is built (a record too large for memory
+is refused before it is allocated, :mod:`ftc_pin.runtime.budget`); the tick
+itself only checks what the controller returned (its size, and that it is finite).
 
 :func:`drive` runs a loop against a backend for a number of periods and returns
 the :class:`Record`; :func:`ftc_pin.simulate` and :func:`ftc_pin.run` build a
@@ -37,6 +38,7 @@ from ..faults.actuator import ActuatorFault
 from ..references import Reference
 from ..robot.model import Robot
 from .audit import audit
+from .budget import check_record_size, record_columns
 from .injection import CommandFaults
 from .safety import SafetyLayer, SafetyLimits, SafetyReport, Trip, _first_of_each
 from .timing import TickTiming
@@ -107,6 +109,9 @@ class ControlLoop:
         self.steps = int(steps)
         n = robot.nv
         self.n = n
+        self._layout = controller.state_layout() if hasattr(controller, "state_layout") else ()
+        self._width = sum(int(np.prod(shape)) for _, shape in self._layout)
+        check_record_size(self.steps, record_columns(n, self._width), name="steps")
         N1 = self.steps + 1
         t = np.arange(N1) * self.dt
         self.t = t
@@ -123,8 +128,6 @@ class ControlLoop:
         self.safety = SafetyLayer(robot, self.dt, safety)
         self._online = self.safety.limits.mode == "enforce"
         self.monitor = monitor
-        self._layout = controller.state_layout() if hasattr(controller, "state_layout") else ()
-        self._width = sum(int(np.prod(shape)) for _, shape in self._layout)
         self._record_measured = record_measured
         self._TC = np.empty((N1, n))
         self._TW = np.empty((N1, n))

@@ -33,7 +33,7 @@ from .. import _jit
 from ..backends.simulated import SimulatedRobot, positive_number
 from ..control.base import Controller
 from ..disturbances import Disturbance
-from ..exceptions import FaultError, GainError
+from ..exceptions import ArgumentError, FaultError, GainError
 from ..faults.actuator import ActuatorFault
 from ..faults.sensor import SensorFault
 from ..plant.actuators import Actuators
@@ -41,12 +41,13 @@ from ..plant.engine import Engine
 from ..plant.integrators import Integrator
 from ..plant.sensors import Sensors
 from ..references import Reference
-from ..robot.model import Robot
+from ..robot.model import Robot, model_difference
+from ..runtime.budget import check_record_size, record_columns
 from ..runtime.loop import ControlLoop, Record, drive
 from ..runtime.safety import SafetyLimits
 from .result import SimulationResult
 
-__all__ = ["check_loop", "result_from_record", "simulate"]
+__all__ = ["check_loop", "fault_tuple", "result_from_record", "simulate"]
 
 
 def check_loop(
@@ -74,12 +75,34 @@ def check_loop(
             f"the reference has {reference.n} joints; the robot {robot.name!r} has {robot.nv}"
         )
     model = getattr(controller, "robot", None)
-    if isinstance(model, Robot) and model.joint_names != robot.joint_names:
-        raise FaultError(
-            f"the controller's model has joints {model.joint_names}; "
-            f"the robot has {robot.joint_names}"
-        )
+    if isinstance(model, Robot) and model is not robot:
+        why = model_difference(model, robot)
+        if why:
+            raise ArgumentError(
+                "controller",
+                controller,
+                f"a controller built for the simulated model {robot.name!r}, but it was built "
+                f"for {model.name!r} ({why}); build it for this robot, and give a different "
+                "true arm as plant=",
+            )
+    layout = controller.state_layout() if hasattr(controller, "state_layout") else ()
+    width = sum(int(np.prod(shape)) for _, shape in layout)
+    check_record_size(steps, record_columns(robot.nv, width), name="duration", value=duration)
     return dt, steps
+
+
+def fault_tuple(name: str, faults: object) -> tuple:
+    """``faults`` as a tuple: one fault is a list of one."""
+    if isinstance(faults, (ActuatorFault, SensorFault)):
+        return (faults,)
+    if isinstance(faults, (str, bytes)):
+        raise ArgumentError(name, faults, "a fault or a list of faults (e.g. [LockedJoint(...)])")
+    try:
+        return tuple(faults)  # type: ignore[arg-type]
+    except TypeError:
+        raise ArgumentError(
+            name, faults, "a fault or a list of faults (e.g. [LockedJoint(...)])"
+        ) from None
 
 
 def result_from_record(
@@ -168,7 +191,7 @@ def simulate(
     *,
     duration: float,
     dt: float,
-    faults: Sequence[ActuatorFault | SensorFault] = (),
+    faults: Sequence[ActuatorFault | SensorFault] | ActuatorFault | SensorFault = (),
     disturbance: Disturbance | None = None,
     q0: np.ndarray | None = None,
     v0: np.ndarray | None = None,
@@ -180,7 +203,7 @@ def simulate(
     actuators: Actuators | None = None,
     sensors: Sensors | None = None,
     engine: str | Engine = "pinocchio",
-    command_faults: Sequence[ActuatorFault] = (),
+    command_faults: Sequence[ActuatorFault] | ActuatorFault = (),
     safety: SafetyLimits | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop for ``duration`` seconds at control period ``dt``.
@@ -195,7 +218,8 @@ def simulate(
         dt: control period [s]; the plant step is ``dt / substeps``.
         faults: physical faults of the plant: actuator faults (applied in order
             after the actuators' own stages), command dropouts, locked joints,
-            and sensor faults (applied in order after the sensors' noise).
+            and sensor faults (applied in order after the sensors' noise); one
+            fault alone counts as a list of one.
         disturbance: tau_d(t, q, v), added to the applied torque.
         q0, v0: initial true state (zeros by default, as in the paper).
         integrator: ``"rk4"`` or ``"semi_implicit_euler"`` (Pinocchio engine).
@@ -227,15 +251,20 @@ def simulate(
             disagree, or the plant's joints differ from the model's.
         GainError: a bad period, duration, integrator, substeps, max_velocity,
             actuator or sensor setting (a delay that is not whole periods names
-            the nearest valid one).
+            the nearest valid one; a delay longer than the run is refused).
+        ArgumentError: a controller built for another robot than ``robot``, or a
+            run whose record would not fit in memory
+            (:func:`ftc_pin.runtime.budget.check_record_size`), before allocating.
     """
     dt, steps = check_loop(robot, controller, reference, dt, duration)
+    faults = fault_tuple("faults", faults)
+    command_faults = fault_tuple("command_faults", command_faults)
     sim = SimulatedRobot(
         robot,
         dt,
         steps,
         plant=plant,
-        faults=tuple(faults),
+        faults=faults,
         disturbance=disturbance,
         q0=q0,
         v0=v0,
@@ -251,7 +280,7 @@ def simulate(
         reference,
         steps,
         robot=robot,
-        faults=tuple(command_faults),
+        faults=command_faults,
         safety=SafetyLimits.record_only() if safety is None else safety,
         record_measured=not sim.measures_truth,
     )
@@ -262,7 +291,7 @@ def simulate(
         controller,
         reference,
         dt,
-        tuple(faults) + tuple(command_faults),
+        faults + command_faults,
         substeps=substeps,
         integrator=integrator,
         engine=sim.engine.name,

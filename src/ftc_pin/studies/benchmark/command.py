@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from ...argtypes import positive_int
+from ...argtypes import out_dir, positive_int
 from ...exceptions import FtcPinError
 from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
@@ -54,7 +54,12 @@ def _common(p: argparse.ArgumentParser) -> None:
         default=None,
         help=f"comma-separated, of {', '.join(FAMILIES)} (default: all)",
     )
-    p.add_argument("--out", default="benchmark-out", help="work folder (default: benchmark-out)")
+    p.add_argument(
+        "--out",
+        type=out_dir,  # checked at parsing, not after the first trial
+        default="benchmark-out",
+        help="work folder (default: benchmark-out)",
+    )
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all)")
     p.add_argument("--trials", type=positive_int, default=16, help="tuning budget per controller")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser")

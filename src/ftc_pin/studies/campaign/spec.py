@@ -52,10 +52,10 @@ from typing import Any
 
 import numpy as np
 
-from ...control.registry import CONTROLLER_KINDS, build_controller, build_gains, check_options
+from ...control.registry import build_controller
 from ...disturbances import SinusoidalVelocityDisturbance
 from ...exceptions import CampaignError, FtcPinError
-from ...faults.spec import FAULT_KINDS, make_fault
+from ...faults.spec import make_fault
 from ...plant.model import payload_at
 from ...plant.presets import PlantPreset, franka_like, from_urdf
 from ...references import MinimumJerkPath, Reference, Sinusoid
@@ -64,6 +64,13 @@ from ...robot.model import Robot
 from ...sim.loop import check_loop
 from ...sim.scenario import Scenario
 from ..panda import PANDA_WAYPOINTS
+from .estimate import ROW_BYTES, STEP_US, STEP_US_PER_DOF, CampaignEstimate
+from .validate import MIN_STEPS, check_together, check_values, plan_size
+from .values import (
+    MAX_SCENARIOS,
+    PLANT_PRESETS,
+    REFERENCE_KINDS,
+)
 
 __all__ = [
     "MAX_SCENARIOS",
@@ -76,26 +83,6 @@ __all__ = [
     "RobotSpec",
     "ScenarioSpec",
 ]
-
-#: references a campaign's robot may track
-REFERENCE_KINDS = ("paper", "sinusoid", "panda_path")
-
-#: the largest plan a campaign accepts: robots x controllers x faults scenarios (and the
-#: largest ``faults.random.count``, checked before anything is drawn); split larger plans
-MAX_SCENARIOS = 100_000
-
-#: the fewest control periods a run may have: ``duration / dt >= MIN_STEPS``
-MIN_STEPS = 10
-
-#: rough wall time of one simulated control period on one core [µs]:
-#: ``STEP_US + STEP_US_PER_DOF * n`` for an n-joint arm. Measured on the bundled
-#: campaigns (two_link at 1e-4 s: about 80 µs; the Panda at 1e-3 s: about 130 µs) on a
-#: loaded 2-core machine; only good for an order of magnitude (:meth:`Campaign.estimate`).
-STEP_US = 60.0
-STEP_US_PER_DOF = 10.0
-
-#: rough size of one row (its JSON file, and its line of the table) [bytes]
-ROW_BYTES = 1_000
 
 
 @dataclass(frozen=True)
@@ -244,58 +231,6 @@ class ScenarioSpec:
 
 
 @dataclass(frozen=True)
-class CampaignEstimate:
-    """A rough forecast of a campaign's cost (:meth:`Campaign.estimate`).
-
-    Attributes:
-        scenarios: runs in the plan.
-        steps: simulated control periods, all runs together.
-        cpu_seconds: one core's time for all of them [s] (:data:`STEP_US`: rough).
-        rows_bytes: the rows on disk and the table in memory [bytes].
-        run_bytes: the time series one run holds in memory, in each worker [bytes].
-        series_bytes: with ``keep_series``, the series on disk (uncompressed) [bytes].
-    """
-
-    scenarios: int
-    steps: int
-    cpu_seconds: float
-    rows_bytes: int
-    run_bytes: int
-    series_bytes: int
-
-    def wall_seconds(self, workers: int = 1) -> float:
-        """The wall time on ``workers`` processes [s], as rough as :attr:`cpu_seconds`."""
-        return self.cpu_seconds / max(1, int(workers))
-
-    def describe(self, workers: int = 1) -> str:
-        """One line: sizes, time on ``workers`` processes and memory."""
-        series = f", series {_size(self.series_bytes)} on disk" if self.series_bytes else ""
-        return (
-            f"{self.scenarios} scenarios, {self.steps:.3g} control periods: roughly "
-            f"{_duration(self.wall_seconds(workers))} on {max(1, int(workers))} process(es) "
-            f"(a rough {STEP_US:g} + {STEP_US_PER_DOF:g} n µs per period of an n-joint arm), "
-            f"rows {_size(self.rows_bytes)}, {_size(self.run_bytes)} per run in each "
-            f"worker{series}"
-        )
-
-
-def _size(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB"):
-        if n < 1000:
-            return f"{n:.3g} {unit}"
-        n /= 1000
-    return f"{n:.3g} TB"
-
-
-def _duration(s: float) -> str:
-    if s < 120:
-        return f"{s:.0f} s"
-    if s < 7200:
-        return f"{s / 60:.0f} min"
-    return f"{s / 3600:.1f} h"
-
-
-@dataclass(frozen=True)
 class Campaign:
     """A declarative fault campaign (see the module docstring for its TOML form).
 
@@ -321,161 +256,10 @@ class Campaign:
 
     def __post_init__(self) -> None:
         try:
-            self._validate()
+            check_values(self)
+            check_together(self)
         except CampaignError as exc:
             raise CampaignError(f"campaign {self.name!r}: {exc}") from None
-
-    def _validate(self) -> None:
-        """Every value and the values together; errors name the key (no prefix)."""
-        from .toml import (  # the one place of the value checks (toml imports this module)
-            boolean,
-            disturbance_table,
-            joint_list,
-            number,
-            numbers,
-            pair,
-            plant_table,
-            reference_table,
-            text,
-            text_list,
-            whole,
-        )
-
-        if not self.robots:
-            raise CampaignError("[[robots]] is empty; expected at least one robot")
-        if not self.controllers:
-            raise CampaignError("[[controllers]] is empty; expected at least one")
-        for c in self.controllers:
-            if c.kind not in CONTROLLER_KINDS:
-                raise CampaignError(
-                    f"controller {c.name!r} has kind = {c.kind!r}; expected one of "
-                    f"{', '.join(CONTROLLER_KINDS)}"
-                )
-        if len({c.name for c in self.controllers}) != len(self.controllers):
-            raise CampaignError("controller names must be unique")
-        f = self.faults
-        if isinstance(f.kinds, str) or not f.kinds:
-            raise CampaignError(
-                f"faults.kind = {f.kinds!r}; expected one or a list of {', '.join(FAULT_KINDS)}"
-            )
-        for kind in f.kinds:
-            if kind not in FAULT_KINDS:
-                raise CampaignError(
-                    f"faults.kind = {kind!r}; expected one of {', '.join(FAULT_KINDS)}"
-                )
-        for i, r in enumerate(self.robots):
-            kind = r.reference.get("kind") if isinstance(r.reference, Mapping) else None
-            if kind not in REFERENCE_KINDS:
-                raise CampaignError(
-                    f"robot {r.source!r} has reference kind = {kind!r}; expected one "
-                    f"of {', '.join(REFERENCE_KINDS)}"
-                )
-            key = f"robots[{i}]"
-            text(r.source, f"{key}.source")
-            if r.gravity is not None:
-                number(r.gravity, f"{key}.gravity")
-            text_list(r.locked_joints, f"{key}.locked_joints")
-            reference_table(r.reference, f"{key}.reference")
-            boolean(r.start_on_reference, f"{key}.start_on_reference")
-            plant_table(r.plant, f"{key}.plant")
-        for key in ("duration", "dt", "position_band", "speed_band"):
-            value = getattr(self, key)
-            if not (
-                isinstance(value, (int, float))
-                and not isinstance(value, bool)
-                and math.isfinite(value)
-                and value > 0
-            ):
-                raise CampaignError(f"campaign.{key} = {value!r}; expected a number > 0")
-        number(self.min_hold, "campaign.min_hold", minimum=0.0, unit="s")
-        whole(self.seed, "campaign.seed")
-        if self.disturbance is not None:
-            disturbance_table(self.disturbance, "disturbance")
-        joint_list(f.joints, "faults.joints")
-        numbers(f.factors, "faults.factors")
-        numbers(f.onsets, "faults.onsets", finite=False)
-        whole(f.random_count, "faults.random.count", maximum=MAX_SCENARIOS)
-        pair(f.random_factor, "faults.random.factor")
-        pair(f.random_onset, "faults.random.onset")
-        boolean(f.healthy, "faults.healthy")
-        self._validate_together()
-        for c in self.controllers:
-            try:
-                if c.gains != "for_robot":
-                    build_gains(c.kind, c.gains)
-                check_options(c.kind, c.options, for_robot=c.gains == "for_robot")
-            except FtcPinError as exc:
-                raise CampaignError(f"controller {c.name!r}: {exc}") from None
-
-    def _validate_together(self) -> None:
-        """The checks between values: time step, onsets, factor ranges, size."""
-        T, dt, f = float(self.duration), float(self.dt), self.faults
-        periods = T / dt
-        n = round(periods)
-        if n < MIN_STEPS or not math.isclose(n * dt, T, rel_tol=1e-9, abs_tol=1e-12):
-            raise CampaignError(
-                f"campaign.dt = {self.dt!r} with campaign.duration = {self.duration!r} "
-                f"({periods:.4g} periods); expected a period that divides the duration into a "
-                f"whole number of at least {MIN_STEPS} periods"
-            )
-        span = f"[0, duration = {self.duration!r}) s"
-        for k, t in enumerate(f.onsets):
-            if not (math.isfinite(t) and 0.0 <= t < T):
-                raise CampaignError(f"faults.onsets[{k}] = {t!r}; expected a finite time in {span}")
-        j0 = f.joints[0] if f.joints else 0
-        valued = [k for k in f.kinds if k != "locked"]
-        for k, value in enumerate(f.factors):
-            for kind in valued:
-                if not _valid_factor(kind, j0, value):
-                    raise CampaignError(
-                        f"faults.factors[{k}] = {value!r}; expected for a {kind} fault "
-                        f"{FAULT_KINDS[kind]}"
-                    )
-        grid = (f.joints, f.factors, f.onsets)
-        if (f.factors or f.onsets) and not all(grid):
-            empty = ("joints", "factors", "onsets")[[bool(g) for g in grid].index(False)]
-            raise CampaignError(
-                f"faults.{empty} is empty, so the grid faults.joints x faults.factors x "
-                "faults.onsets has no fault; give all three or none"
-            )
-        if f.random_count:
-            if not f.joints:
-                raise CampaignError(
-                    f"faults.random.count = {f.random_count}: random faults need faults.joints"
-                )
-            lo, hi = f.random_onset
-            if not (0.0 <= lo and round(hi, 6) < T):
-                raise CampaignError(
-                    f"faults.random.onset = {[lo, hi]!r}; expected [low, high] within {span}"
-                )
-            lo, hi = f.random_factor
-            for kind in valued:
-                if not all(_valid_factor(kind, j0, round(x, 6)) for x in (lo, hi)):
-                    raise CampaignError(
-                        f"faults.random.factor = {[lo, hi]!r}; expected [low, high] within the "
-                        f"range of a {kind} fault: {FAULT_KINDS[kind]}"
-                    )
-        total, (nr, nc, nf) = self._size()
-        if total > MAX_SCENARIOS:
-            raise CampaignError(
-                f"the plan has {total} scenarios ({nr} robots x {nc} controllers x {nf} faults); "
-                f"the limit is MAX_SCENARIOS = {MAX_SCENARIOS}: split it into smaller campaigns"
-            )
-        if total == 0:
-            raise CampaignError(
-                "the plan has no scenario; expected faults.joints, factors and onsets, "
-                "faults.random.count > 0 or faults.healthy = true"
-            )
-
-    def _size(self) -> tuple[int, tuple[int, int, int]]:
-        """(scenarios, (robots, controllers, faults)), counted without expanding the plan."""
-        f = self.faults
-        k = len(f.kinds)
-        faults = int(bool(f.healthy)) + k * len(f.joints) * len(f.factors) * len(f.onsets)
-        if f.random_count and f.joints:
-            faults += k * int(f.random_count)
-        nr, nc = len(self.robots), len(self.controllers)
-        return nr * nc * faults, (nr, nc, faults)
 
     def estimate(self, *, keep_series: bool = False) -> CampaignEstimate:
         """A rough forecast of the plan's size, time and memory (loads the robots).
@@ -485,7 +269,7 @@ class Campaign:
         change it severalfold); the memory counts about 16 values per joint and
         per period held by one run, and 5 per joint and period for kept series.
         """
-        total, (_, nc, nf) = self._size()
+        total, (_, nc, nf) = plan_size(self)
         periods = round(self.duration / self.dt)
         steps = cpu = run = series = 0
         for r in self.robots:
@@ -620,9 +404,6 @@ def _robot(source: str, gravity: float | None, locked: tuple[str, ...]) -> Robot
     return load_robot(source, locked_joints=locked, gravity=gravity)
 
 
-PLANT_PRESETS = ("ideal", "franka_like", "from_urdf")
-
-
 def _plant_label(spec: RobotSpec) -> str:
     p = dict(spec.plant)
     label = str(p.get("preset", "ideal"))
@@ -672,12 +453,3 @@ def _reference(spec: RobotSpec, robot: Robot) -> Reference:
     if kind == "sinusoid":
         return Sinusoid(n=robot.nv, **ref)
     return MinimumJerkPath(PANDA_WAYPOINTS, ref.get("segment", 2.5))
-
-
-def _valid_factor(kind: str, joint: str | int, value: float) -> bool:
-    """Whether :func:`~ftc_pin.faults.make_fault` accepts ``value`` for ``kind``."""
-    try:
-        make_fault(kind, joint, value, 0.0)
-    except FtcPinError:
-        return False
-    return True

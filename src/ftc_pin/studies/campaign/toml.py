@@ -17,21 +17,27 @@ duration, factor ranges per fault kind, the size of the plan).
 
 from __future__ import annotations
 
-import math
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from ...exceptions import CampaignError
-from .spec import (
+from .spec import Campaign, ControllerSpec, FaultSet, RobotSpec
+from .values import (
     MAX_SCENARIOS,
-    PLANT_PRESETS,
-    REFERENCE_KINDS,
-    Campaign,
-    ControllerSpec,
-    FaultSet,
-    RobotSpec,
+    bad,
+    boolean,
+    joint_list,
+    need,
+    number,
+    numbers,
+    pair,
+    table,
+    tables,
+    text,
+    text_list,
+    whole,
 )
 
 if sys.version_info >= (3, 11):
@@ -39,31 +45,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = [
-    "boolean",
-    "campaign_from_dict",
-    "disturbance_table",
-    "joint_list",
-    "load_campaign",
-    "number",
-    "numbers",
-    "pair",
-    "plant_table",
-    "reference_table",
-    "table",
-    "tables",
-    "text",
-    "text_list",
-    "whole",
-]
-
-#: the keys of a robot's ``reference`` table, by kind (besides ``kind``), and the required ones
-REFERENCE_KEYS: Mapping[str, tuple[str, ...]] = {
-    "paper": (),
-    "sinusoid": ("amplitude", "frequency", "phase", "offset"),
-    "panda_path": ("segment",),
-}
-_REFERENCE_REQUIRED: Mapping[str, tuple[str, ...]] = {"sinusoid": ("amplitude", "frequency")}
+__all__ = ["campaign_from_dict", "load_campaign"]
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -98,224 +80,6 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
 
 
 # ------------------------------------------------------------------ value checks
-def _shown(value: Any) -> str:
-    s = repr(value)
-    return s if len(s) <= 120 else s[:117] + "..."
-
-
-def _bad(key: str, value: Any, expected: str) -> CampaignError:
-    return CampaignError(f"{key} = {_shown(value)}; expected {expected}")
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def number(
-    value: Any,
-    key: str,
-    *,
-    minimum: float | None = None,
-    above: float | None = None,
-    finite: bool = True,
-    unit: str = "",
-) -> float:
-    """``value`` as a float: a number (not a bool), finite unless ``finite=False``
-    (then any float, for a check of its own later), ``>= minimum`` and ``> above`` when given."""
-    what = "a number"
-    if minimum is not None:
-        what = f"a number >= {minimum:g}"
-    if above is not None:
-        what = f"a number > {above:g}"
-    what += f" [{unit}]" if unit else ""
-    if not _is_number(value):
-        raise _bad(key, value, what)
-    x = float(value)
-    if not finite:
-        return x
-    if not math.isfinite(x):
-        raise _bad(key, value, f"a finite {what[2:]}")
-    if (minimum is not None and not x >= minimum) or (above is not None and not x > above):
-        raise _bad(key, value, what)
-    return x
-
-
-def whole(value: Any, key: str, *, minimum: int = 0, maximum: int | None = None) -> int:
-    """``value`` as an int: a whole number (``3`` or ``3.0``) in ``[minimum, maximum]``."""
-    what = f"a whole number >= {minimum}"
-    if maximum is not None:
-        what = f"a whole number in [{minimum}, {maximum}]"
-    if not _is_number(value) or not math.isfinite(value) or value != int(value):
-        raise _bad(key, value, what)
-    n = int(value)
-    if n < minimum or (maximum is not None and n > maximum):
-        raise _bad(key, value, what)
-    return n
-
-
-def boolean(value: Any, key: str) -> bool:
-    """``value`` if it is a bool (TOML ``true``/``false``); a string ``"false"`` is refused."""
-    if not isinstance(value, bool):
-        raise _bad(key, value, "true or false (a TOML boolean, not a string)")
-    return value
-
-
-def text(value: Any, key: str, choices: Iterable[str] | None = None) -> str:
-    """``value`` if it is a non-empty string (one of ``choices`` when given)."""
-    if choices is not None:
-        choices = tuple(choices)
-        if not (isinstance(value, str) and value in choices):
-            raise _bad(key, value, f"one of {', '.join(choices)}")
-        return value
-    if not isinstance(value, str) or not value:
-        raise _bad(key, value, "a non-empty string")
-    return value
-
-
-def _list(value: Any, key: str, what: str) -> Sequence[Any]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
-        raise _bad(key, value, f"a list of {what}")
-    return value
-
-
-def text_list(value: Any, key: str) -> tuple[str, ...]:
-    """``value`` as a tuple of strings; a lone string is refused (write ``["joint2"]``)."""
-    items = _list(value, key, 'strings, e.g. ["joint2"]')
-    return tuple(text(x, f"{key}[{i}]") for i, x in enumerate(items))
-
-
-def joint_list(value: Any, key: str) -> tuple[str | int, ...]:
-    """``value`` as a tuple of joint names or indices (>= 0); a lone string is refused."""
-    items = _list(value, key, 'joint names or indices, e.g. ["joint2"]')
-    out: list[str | int] = []
-    for i, x in enumerate(items):
-        if isinstance(x, str):
-            out.append(text(x, f"{key}[{i}]"))
-        elif _is_number(x):
-            out.append(whole(x, f"{key}[{i}]"))
-        else:
-            raise _bad(f"{key}[{i}]", x, "a joint name or index")
-    return tuple(out)
-
-
-def numbers(value: Any, key: str, **bounds: Any) -> tuple[float, ...]:
-    """``value`` as a tuple of floats, each checked by :func:`number` with ``bounds``."""
-    items = _list(value, key, "numbers")
-    return tuple(number(x, f"{key}[{i}]", **bounds) for i, x in enumerate(items))
-
-
-def pair(value: Any, key: str, **bounds: Any) -> tuple[float, float]:
-    """``value`` as ``(low, high)`` with ``low <= high``, each checked by :func:`number`."""
-    out = numbers(value, key, **bounds)
-    if len(out) != 2 or not out[0] <= out[1]:
-        raise _bad(key, value, "[low, high] with low <= high")
-    return out  # type: ignore[return-value]
-
-
-def table(value: Any, key: str, allowed: Iterable[str] | None = None) -> Mapping[str, Any]:
-    """``value`` if it is a table whose keys are all in ``allowed`` (any keys if None)."""
-    if not isinstance(value, Mapping):
-        raise _bad(key, value, "a table, e.g. { key = value }")
-    if allowed is not None:
-        allowed = tuple(allowed)
-        unknown = sorted(str(k) for k in set(value) - set(allowed))
-        if unknown:
-            raise CampaignError(
-                f"unknown key {key + '.' if key else ''}{unknown[0]!r}; "
-                f"expected one of {', '.join(sorted(allowed))}"
-            )
-    return value
-
-
-def tables(value: Any, key: str) -> tuple[Mapping[str, Any], ...]:
-    """``value`` as an array of tables (``[[key]]`` in TOML)."""
-    items = _list(value, key, f"tables ([[{key}]] in TOML)")
-    return tuple(table(x, f"{key}[{i}]") for i, x in enumerate(items))
-
-
-def need(t: Mapping[str, Any], key: str, where: str, expected: str = "") -> Any:
-    """``t[key]``, or an error ``"<where>.<key> is missing"``."""
-    if key not in t:
-        more = f"; expected {expected}" if expected else ""
-        raise CampaignError(f"{where + '.' if where else ''}{key} is missing{more}")
-    return t[key]
-
-
-def _number_or_numbers(value: Any, key: str, **bounds: Any) -> None:
-    if isinstance(value, (list, tuple)):
-        if not value:
-            raise _bad(key, value, "a number or a non-empty list of numbers")
-        numbers(value, key, **bounds)
-    else:
-        number(value, key, **bounds)
-
-
-def reference_table(value: Any, key: str) -> Mapping[str, Any]:
-    """A robot's ``reference``: ``kind`` and only the keys of that kind, each of its type.
-
-    ``paper`` takes none; ``sinusoid`` takes ``amplitude`` and ``frequency``
-    (required), ``phase`` and ``offset`` (numbers or lists of numbers, per
-    joint; :class:`~ftc_pin.references.Sinusoid`); ``panda_path`` takes
-    ``segment`` (seconds per segment, > 0). Returned unchanged (scenario ids hash it).
-    """
-    ref = table(value, key)
-    kind = text(
-        need(ref, "kind", key, f"one of {', '.join(REFERENCE_KINDS)}"),
-        f"{key}.kind",
-        REFERENCE_KINDS,
-    )
-    allowed = REFERENCE_KEYS[kind]
-    unknown = sorted(str(k) for k in set(ref) - {"kind", *allowed})
-    if unknown:
-        takes = f"one of {', '.join(sorted(allowed))}" if allowed else "no key but kind"
-        raise CampaignError(
-            f"unknown key {key}.{unknown[0]!r} for a {kind} reference; it takes {takes}"
-        )
-    for k, v in ref.items():
-        if k == "kind":
-            continue
-        if k == "frequency":
-            _number_or_numbers(v, f"{key}.{k}", minimum=0.0, unit="Hz")
-        elif k == "segment":
-            _number_or_numbers(v, f"{key}.{k}", above=0.0, unit="s")
-        else:
-            _number_or_numbers(v, f"{key}.{k}", unit="rad")
-    for k in _REFERENCE_REQUIRED.get(kind, ()):
-        need(ref, k, key, f"a number or a list of numbers for a {kind} reference")
-    return value
-
-
-def plant_table(value: Any, key: str) -> Mapping[str, Any]:
-    """A robot's ``plant``: ``preset``, ``seed`` (a whole number >= 0, of the sensor noise)
-    and ``payload`` (``link``, ``mass`` > 0 [kg], ``com`` [x, y, z] [m]). Returned unchanged."""
-    p = table(value, key, ("preset", "payload", "seed"))
-    if "preset" in p:
-        text(p["preset"], f"{key}.preset", PLANT_PRESETS)
-    if "seed" in p:
-        whole(p["seed"], f"{key}.seed")
-    if "payload" in p:
-        where = f"{key}.payload"
-        pl = table(p["payload"], where, ("link", "mass", "com"))
-        text(need(pl, "link", where, "the name of the link that carries it"), f"{where}.link")
-        number(need(pl, "mass", where, "its mass > 0 kg"), f"{where}.mass", above=0.0, unit="kg")
-        if "com" in pl:
-            com = numbers(pl["com"], f"{where}.com", unit="m")
-            if len(com) != 3:
-                raise _bad(f"{where}.com", pl["com"], "[x, y, z] in the link's frame [m]")
-    return value
-
-
-def disturbance_table(value: Any, key: str) -> Mapping[str, Any]:
-    """The ``disturbance``: ``kind = "sinusoidal_velocity"`` and ``amplitude`` >= 0 [N m]."""
-    d = table(value, key, ("kind", "amplitude"))
-    if "kind" in d:
-        text(d["kind"], f"{key}.kind", ("sinusoidal_velocity",))
-    if "amplitude" in d:
-        number(d["amplitude"], f"{key}.amplitude", minimum=0.0, unit="N m")
-    return value
-
-
-# ------------------------------------------------------------------ the plan
 def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
     table(data, "", ("campaign", "robots", "controllers", "faults", "disturbance"))
     head = table(
@@ -354,7 +118,7 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
         table(c, where, ("name", "kind", "gains", "options"))
         gains = c.get("gains", "default")
         if not isinstance(gains, (str, Mapping)):
-            raise _bad(f"{where}.gains", gains, "a preset name or a table of gain values")
+            raise bad(f"{where}.gains", gains, "a preset name or a table of gain values")
         controllers.append(
             ControllerSpec(
                 name=text(need(c, "name", where, "a label for the table"), f"{where}.name"),

@@ -1,0 +1,184 @@
+"""The checks of a whole campaign plan: its values alone, then together, then its size.
+
+:class:`~ftc_pin.studies.campaign.spec.Campaign` runs :func:`check_values` and
+:func:`check_together` when it is built, so a plan is refused before anything
+runs, whether it comes from TOML or from Python. The functions read the
+campaign's fields only; they do not build robots (``Campaign.check`` does).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from ...control.registry import CONTROLLER_KINDS, build_gains, check_options
+from ...exceptions import CampaignError, FtcPinError
+from ...faults.spec import FAULT_KINDS, make_fault
+from .values import (
+    MAX_SCENARIOS,
+    REFERENCE_KINDS,
+    boolean,
+    disturbance_table,
+    joint_list,
+    number,
+    numbers,
+    pair,
+    plant_table,
+    reference_table,
+    text,
+    text_list,
+    whole,
+)
+
+__all__ = ["MIN_STEPS", "check_together", "check_values", "plan_size"]
+
+#: the fewest control periods a run may have: ``duration / dt >= MIN_STEPS``
+MIN_STEPS = 10
+
+
+def check_values(c: Any) -> None:
+    """Every value of a campaign ``c``, alone; errors name the key (no prefix)."""
+    if not c.robots:
+        raise CampaignError("[[robots]] is empty; expected at least one robot")
+    if not c.controllers:
+        raise CampaignError("[[controllers]] is empty; expected at least one")
+    for ctrl in c.controllers:
+        if ctrl.kind not in CONTROLLER_KINDS:
+            raise CampaignError(
+                f"controller {ctrl.name!r} has kind = {ctrl.kind!r}; expected one of "
+                f"{', '.join(CONTROLLER_KINDS)}"
+            )
+    if len({ctrl.name for ctrl in c.controllers}) != len(c.controllers):
+        raise CampaignError("controller names must be unique")
+    f = c.faults
+    if isinstance(f.kinds, str) or not f.kinds:
+        raise CampaignError(
+            f"faults.kind = {f.kinds!r}; expected one or a list of {', '.join(FAULT_KINDS)}"
+        )
+    for kind in f.kinds:
+        if kind not in FAULT_KINDS:
+            raise CampaignError(f"faults.kind = {kind!r}; expected one of {', '.join(FAULT_KINDS)}")
+    for i, r in enumerate(c.robots):
+        kind = r.reference.get("kind") if isinstance(r.reference, Mapping) else None
+        if kind not in REFERENCE_KINDS:
+            raise CampaignError(
+                f"robot {r.source!r} has reference kind = {kind!r}; expected one "
+                f"of {', '.join(REFERENCE_KINDS)}"
+            )
+        key = f"robots[{i}]"
+        text(r.source, f"{key}.source")
+        if r.gravity is not None:
+            number(r.gravity, f"{key}.gravity")
+        text_list(r.locked_joints, f"{key}.locked_joints")
+        reference_table(r.reference, f"{key}.reference")
+        boolean(r.start_on_reference, f"{key}.start_on_reference")
+        plant_table(r.plant, f"{key}.plant")
+    for key in ("duration", "dt", "position_band", "speed_band"):
+        value = getattr(c, key)
+        if not (
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and math.isfinite(value)
+            and value > 0
+        ):
+            raise CampaignError(f"campaign.{key} = {value!r}; expected a number > 0")
+    number(c.min_hold, "campaign.min_hold", minimum=0.0, unit="s")
+    whole(c.seed, "campaign.seed")
+    if c.disturbance is not None:
+        disturbance_table(c.disturbance, "disturbance")
+    joint_list(f.joints, "faults.joints")
+    numbers(f.factors, "faults.factors")
+    numbers(f.onsets, "faults.onsets", finite=False)
+    whole(f.random_count, "faults.random.count", maximum=MAX_SCENARIOS)
+    pair(f.random_factor, "faults.random.factor")
+    pair(f.random_onset, "faults.random.onset")
+    boolean(f.healthy, "faults.healthy")
+    for ctrl in c.controllers:
+        try:
+            if ctrl.gains != "for_robot":
+                build_gains(ctrl.kind, ctrl.gains)
+            check_options(ctrl.kind, ctrl.options, for_robot=ctrl.gains == "for_robot")
+        except FtcPinError as exc:
+            raise CampaignError(f"controller {ctrl.name!r}: {exc}") from None
+
+
+def check_together(c: Any) -> None:
+    """The checks between a campaign's values: time step, onsets, factor ranges, size."""
+    T, dt, f = float(c.duration), float(c.dt), c.faults
+    periods = T / dt
+    n = round(periods)
+    if n < MIN_STEPS or not math.isclose(n * dt, T, rel_tol=1e-9, abs_tol=1e-12):
+        raise CampaignError(
+            f"campaign.dt = {c.dt!r} with campaign.duration = {c.duration!r} "
+            f"({periods:.4g} periods); expected a period that divides the duration into a "
+            f"whole number of at least {MIN_STEPS} periods"
+        )
+    span = f"[0, duration = {c.duration!r}) s"
+    for k, t in enumerate(f.onsets):
+        if not (math.isfinite(t) and 0.0 <= t < T):
+            raise CampaignError(f"faults.onsets[{k}] = {t!r}; expected a finite time in {span}")
+    j0 = f.joints[0] if f.joints else 0
+    valued = [k for k in f.kinds if k != "locked"]
+    for k, value in enumerate(f.factors):
+        for kind in valued:
+            if not _valid_factor(kind, j0, value):
+                raise CampaignError(
+                    f"faults.factors[{k}] = {value!r}; expected for a {kind} fault "
+                    f"{FAULT_KINDS[kind]}"
+                )
+    grid = (f.joints, f.factors, f.onsets)
+    if (f.factors or f.onsets) and not all(grid):
+        empty = ("joints", "factors", "onsets")[[bool(g) for g in grid].index(False)]
+        raise CampaignError(
+            f"faults.{empty} is empty, so the grid faults.joints x faults.factors x "
+            "faults.onsets has no fault; give all three or none"
+        )
+    if f.random_count:
+        if not f.joints:
+            raise CampaignError(
+                f"faults.random.count = {f.random_count}: random faults need faults.joints"
+            )
+        lo, hi = f.random_onset
+        if not (0.0 <= lo and round(hi, 6) < T):
+            raise CampaignError(
+                f"faults.random.onset = {[lo, hi]!r}; expected [low, high] within {span}"
+            )
+        lo, hi = f.random_factor
+        for kind in valued:
+            if not all(_valid_factor(kind, j0, round(x, 6)) for x in (lo, hi)):
+                raise CampaignError(
+                    f"faults.random.factor = {[lo, hi]!r}; expected [low, high] within the "
+                    f"range of a {kind} fault: {FAULT_KINDS[kind]}"
+                )
+    total, (nr, nc, nf) = plan_size(c)
+    if total > MAX_SCENARIOS:
+        raise CampaignError(
+            f"the plan has {total} scenarios ({nr} robots x {nc} controllers x {nf} faults); "
+            f"the limit is MAX_SCENARIOS = {MAX_SCENARIOS}: split it into smaller campaigns"
+        )
+    if total == 0:
+        raise CampaignError(
+            "the plan has no scenario; expected faults.joints, factors and onsets, "
+            "faults.random.count > 0 or faults.healthy = true"
+        )
+
+
+def plan_size(c: Any) -> tuple[int, tuple[int, int, int]]:
+    """(scenarios, (robots, controllers, faults)), counted without expanding the plan."""
+    f = c.faults
+    k = len(f.kinds)
+    faults = int(bool(f.healthy)) + k * len(f.joints) * len(f.factors) * len(f.onsets)
+    if f.random_count and f.joints:
+        faults += k * int(f.random_count)
+    nr, nc = len(c.robots), len(c.controllers)
+    return nr * nc * faults, (nr, nc, faults)
+
+
+def _valid_factor(kind: str, joint: str | int, value: float) -> bool:
+    """Whether :func:`~ftc_pin.faults.make_fault` accepts ``value`` for ``kind``."""
+    try:
+        make_fault(kind, joint, value, 0.0)
+    except FtcPinError:
+        return False
+    return True
