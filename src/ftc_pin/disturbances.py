@@ -24,6 +24,13 @@ class Disturbance:
         return math.inf
 
 
+def _real(x: object) -> float:
+    """``x`` as a float, NaN for anything that is not a real number (refused by the caller)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        return math.nan
+    return float(x)
+
+
 @dataclass(frozen=True)
 class SinusoidalVelocityDisturbance(Disturbance):
     """The paper's tau_d = amplitude * sin(q') per joint (amplitude 0.2 N m)."""
@@ -31,7 +38,7 @@ class SinusoidalVelocityDisturbance(Disturbance):
     amplitude: float = 0.2
 
     def __post_init__(self) -> None:
-        a = float(self.amplitude)
+        a = _real(self.amplitude)
         if not math.isfinite(a) or a < 0.0:
             raise FaultError(f"amplitude = {self.amplitude!r}: expected a finite value >= 0 N m")
         object.__setattr__(self, "amplitude", a)

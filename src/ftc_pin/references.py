@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,13 +20,26 @@ __all__ = [
 ]
 
 
+#: the most joints a reference describes (a bound on what a typo can allocate)
+MAX_JOINTS = 10_000
+
+
 def _vec(name: str, x: float | Sequence[float], n: int | None = None) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(x, dtype=float))
+    if isinstance(x, (str, bytes, bool, Mapping)) or x is None:
+        raise FaultError(f"{name} = {x!r}: expected a number or a list of numbers")
+    try:
+        arr = np.atleast_1d(np.asarray(x, dtype=float))
+    except (TypeError, ValueError):
+        raise FaultError(f"{name} = {x!r}: expected a number or a list of numbers") from None
     if arr.ndim != 1 or (n is not None and arr.size not in (1, n)):
         raise FaultError(f"{name} has shape {np.shape(x)}; expected a scalar or {n} values")
     if not np.all(np.isfinite(arr)):
         raise FaultError(f"{name} = {x!r}: expected finite values")
     return arr
+
+
+def _is_real(x: object) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
 
 
 class Reference:
@@ -80,7 +93,11 @@ class Sinusoid(Reference):
     ) -> None:
         args = {"amplitude": amplitude, "frequency": frequency, "phase": phase, "offset": offset}
         arrs = {k: _vec(k, v) for k, v in args.items()}
-        size = n if n is not None else max(a.size for a in arrs.values())
+        if n is not None and (
+            isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_JOINTS
+        ):
+            raise FaultError(f"Sinusoid n = {n!r}: expected a whole number in [1, {MAX_JOINTS}]")
+        size = int(n) if n is not None else max(a.size for a in arrs.values())
         for k, a in arrs.items():
             if a.size not in (1, size):
                 raise FaultError(f"Sinusoid {k} has {a.size} values; expected 1 or {size}")
@@ -151,9 +168,9 @@ class MinimumJerk(Reference):
         g = _vec("goal", goal)
         if s.shape != g.shape:
             raise FaultError(f"start has {s.size} values and goal {g.size}; expected the same")
-        if not (math.isfinite(duration) and duration > 0):
+        if not (_is_real(duration) and math.isfinite(duration) and duration > 0):
             raise FaultError(f"duration = {duration!r}: expected a duration > 0 s")
-        if not math.isfinite(t0):
+        if not (_is_real(t0) and math.isfinite(t0)):
             raise FaultError(f"t0 = {t0!r}: expected a finite time")
         s.setflags(write=False)
         g.setflags(write=False)

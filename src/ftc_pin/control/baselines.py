@@ -195,7 +195,7 @@ class ComputedTorquePD(_ModelBased):
         kp_i = w_i^2, kd_i = 2 zeta w_i with w_i = omega_scale omega_i; clipped to the
         effort limits where the URDF has them. The scales are what a tuner searches.
         """
-        d = design_for(cls, robot, dt, design_options)
+        d = design_for(cls, robot, dt, design_options, omega_scale=omega_scale, zeta=zeta)
         w = d.omega * omega_scale
         kd = 2 * w if zeta == 1.0 else 2 * zeta * w
         gains = CTCGains(kp=tuple(map(float, w**2)), kd=tuple(map(float, kd)), name="for_robot")
@@ -246,7 +246,9 @@ class SlidingModeControl(_ModelBased):
         does not chatter across it. ``omega_scale`` and ``layer_scale`` scale l and
         phi; the design option ``robust_fraction`` sets k.
         """
-        d = design_for(cls, robot, dt, design_options)
+        d = design_for(
+            cls, robot, dt, design_options, omega_scale=omega_scale, layer_scale=layer_scale
+        )
         gains = SMCGains(
             l=tuple(map(float, d.omega * omega_scale)),
             k=tuple(map(float, d.robust)),

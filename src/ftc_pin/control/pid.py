@@ -106,7 +106,7 @@ class ComputedTorquePID(_ModelBased):
         clamped to half the effort limit's acceleration, ki I <= 0.5 tau_max / h_max.
         ``omega_scale`` scales omega, ``ki_scale`` the integral gain.
         """
-        d = design_for(cls, robot, dt, design_options)
+        d = design_for(cls, robot, dt, design_options, omega_scale=omega_scale, ki_scale=ki_scale)
         w = d.omega * omega_scale
         ilim = 0.5 * d.effort / np.asarray(d.stats.h_max)
         gains = PIDGains(

@@ -92,7 +92,7 @@ class SuperTwistingSMC(_ModelBased):
         """l_i = omega_i, and L_i = omega_i m_i k_i (the robust torque's acceleration,
         changing at the loop's bandwidth): k1 = 1.5 sqrt(L), k2 = 1.1 L, w_max = 2 max L.
         """
-        d = design_for(cls, robot, dt, design_options)
+        d = design_for(cls, robot, dt, design_options, omega_scale=omega_scale, L_scale=L_scale)
         w = d.omega * omega_scale
         L = w * np.asarray(d.stats.minv_max) * d.robust
         if L_scale != 1.0:

@@ -34,6 +34,7 @@ Robots without effort limits use ``default_effort`` [N m].
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -125,24 +126,19 @@ def design(
     latency_phase: float = 0.2,
 ) -> Design:
     """The per-joint bandwidth, robust gain and boundary layer of ``robot`` at period ``dt``."""
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise GainError("dt", dt, "a control period > 0 s") from None
-    if not (np.isfinite(dt) and dt > 0):
-        raise GainError("dt", dt, "a control period > 0 s")
-    for name, value in (
-        ("omega_dt", omega_dt),
-        ("omega_max", omega_max),
-        ("saturation_error", saturation_error),
-        ("robust_fraction", robust_fraction),
-        ("default_effort", default_effort),
-        ("latency_phase", latency_phase),
-    ):
-        if not (np.isfinite(value) and value > 0):
-            raise GainError(name, value, "a number > 0")
-    if not (np.isfinite(latency) and latency >= 0):
-        raise GainError("latency", latency, "a latency >= 0 s")
+    dt = _real("dt", dt, "a control period > 0 s")
+    omega_dt, omega_max, saturation_error, robust_fraction, default_effort, latency_phase = (
+        _real(name, value, "a number > 0")
+        for name, value in (
+            ("omega_dt", omega_dt),
+            ("omega_max", omega_max),
+            ("saturation_error", saturation_error),
+            ("robust_fraction", robust_fraction),
+            ("default_effort", default_effort),
+            ("latency_phase", latency_phase),
+        )
+    )
+    latency = _real("latency", latency, "a latency >= 0 s", zero=True)
     st = workspace_stats(robot)
     h = np.asarray(st.h_max)
     effort = np.where(np.isfinite(robot.effort_limit), robot.effort_limit, default_effort)
@@ -180,6 +176,26 @@ def layer_scale_bound(robot: Robot, *, samples: int = 64, seed: int = 0) -> floa
     return _layer_bound(robot, int(samples), int(seed))
 
 
+def _real(
+    name: str, value: object, expected: str, *, zero: bool = False, most: float = math.inf
+) -> float:
+    """``value`` as a finite real number > 0 (>= 0 with ``zero``) and <= ``most``, or a
+    GainError naming it."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    x = float(value) if ok else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(x) and (x >= 0 if zero else x > 0) and x <= most):
+        raise GainError(name, value, expected)
+    return x
+
+
+#: ``for_robot`` scales that may be 0 (no integral action, no initial gain)
+_MAY_BE_ZERO = frozenset({"ki_scale", "K0_fraction"})
+#: the largest ``for_robot`` scale (beyond it the gains overflow; no tuner box comes near)
+MAX_SCALE = 1e6
+
+
 def _keywords(function: object) -> tuple[str, ...]:
     return tuple(
         name
@@ -188,11 +204,15 @@ def _keywords(function: object) -> tuple[str, ...]:
     )
 
 
-def design_for(cls: type, robot: Robot, dt: float, options: Mapping[str, object]) -> Design:
-    """:func:`design` for ``cls.for_robot``, refusing a keyword that neither takes.
+def design_for(
+    cls: type, robot: Robot, dt: float, options: Mapping[str, object], **scales: object
+) -> Design:
+    """:func:`design` for ``cls.for_robot``: its ``scales`` checked (finite numbers > 0, or
+    >= 0 for ``ki_scale`` and ``K0_fraction``), a keyword that neither takes refused.
 
     Raises:
         ArgumentError: naming the first unknown keyword, its value and every accepted one.
+        GainError: a scale that is not a finite number in its range.
     """
     accepted = _keywords(cls.for_robot) + _keywords(design)  # type: ignore[attr-defined]
     unknown = [k for k in options if k not in accepted]
@@ -202,4 +222,8 @@ def design_for(cls: type, robot: Robot, dt: float, options: Mapping[str, object]
             options[unknown[0]],
             f"a keyword argument of {cls.__name__}.for_robot: one of {', '.join(accepted)}",
         )
+    for name, value in scales.items():
+        zero = name in _MAY_BE_ZERO
+        expected = f"a number in {'[' if zero else '('}0, {MAX_SCALE:g}]"
+        _real(name, value, expected, zero=zero, most=MAX_SCALE)
     return design(robot, dt, **options)  # type: ignore[arg-type]

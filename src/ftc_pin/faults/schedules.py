@@ -6,6 +6,8 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..exceptions import FaultError
 
 __all__ = ["Intermittent", "Ramp", "Schedule", "Step", "Window"]
@@ -93,7 +95,10 @@ class Intermittent(Schedule):
             if v <= 0.0:
                 raise FaultError(f"Intermittent.{n} = {v!r}: expected a duration > 0 s")
             object.__setattr__(self, n, v)
-        stop = float(self.stop)
+        stop = self.stop
+        if isinstance(stop, bool) or not isinstance(stop, (int, float, np.integer, np.floating)):
+            raise FaultError(f"Intermittent.stop = {stop!r}: expected a time > start [s] or inf")
+        stop = float(stop)
         if not stop > self.start:
             raise FaultError(f"Intermittent.stop = {self.stop!r}: expected stop > start")
         object.__setattr__(self, "stop", stop)

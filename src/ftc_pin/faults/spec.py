@@ -36,7 +36,7 @@ def make_fault(
     """
     if not isinstance(schedule, Schedule):
         schedule = Step(schedule)
-    if kind not in FAULT_KINDS:
+    if not isinstance(kind, str) or kind not in FAULT_KINDS:
         raise FaultError(f"fault kind = {kind!r}: expected one of {', '.join(FAULT_KINDS)}")
     if kind != "locked" and value is None:
         raise FaultError(f"a {kind} fault needs a value: {FAULT_KINDS[kind]}")

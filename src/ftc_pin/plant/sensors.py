@@ -80,7 +80,10 @@ class Sensors:
             if value is None:
                 raise GainError(name, None, f"a number >= 0 {unit}")
             object.__setattr__(self, name, value)
-        if self.velocity not in ("measured", "finite_difference"):
+        if not isinstance(self.velocity, str) or self.velocity not in (
+            "measured",
+            "finite_difference",
+        ):
             raise GainError("velocity", self.velocity, "'measured' or 'finite_difference'")
         if self.velocity_cutoff is not None:
             fc = _nonneg_vector("velocity_cutoff", self.velocity_cutoff, "Hz")

@@ -81,13 +81,14 @@ class SafetyLimits:
     stop_on_fault: bool = False
 
     def __post_init__(self) -> None:
-        if self.mode not in ("enforce", "record"):
+        if not isinstance(self.mode, str) or self.mode not in ("enforce", "record"):
             raise GainError("SafetyLimits.mode", self.mode, "'enforce' or 'record'")
-        if self.torque_rate not in ("limit", "stop", "off"):
+        rate = self.torque_rate
+        if not isinstance(rate, str) or rate not in ("limit", "stop", "off"):
             raise GainError(
                 "SafetyLimits.torque_rate", self.torque_rate, "'limit', 'stop' or 'off'"
             )
-        if self.torque not in ("clip", "stop", "off"):
+        if not isinstance(self.torque, str) or self.torque not in ("clip", "stop", "off"):
             raise GainError("SafetyLimits.torque", self.torque, "'clip', 'stop' or 'off'")
         try:
             rate = np.atleast_1d(np.asarray(self.max_torque_rate, dtype=float))
