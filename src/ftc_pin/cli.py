@@ -33,6 +33,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.doc is not None:
         _check_out_file(args.doc, "--doc", "reproduction.md", make_parents=True)
     settings = ReproductionSettings(dt=args.dt, substeps=args.substeps)
+    if args.check_dt:  # the runs at dt / 2 too, before the first case starts
+        ReproductionSettings(dt=args.dt / 2, substeps=args.substeps)
     rep = reproduce(
         args.out,
         settings,
@@ -49,11 +51,34 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _animate_flags(args: argparse.Namespace) -> None:
+    """Refuse (an argparse error) a flag that has no effect with the others given."""
+    parser = args.animate_parser
+    if not args.view:
+        given = [f for f, v in (("--host", args.host), ("--speed", args.speed)) if v is not None]
+        if given:
+            verb = "acts" if len(given) == 1 else "act"
+            parser.error(f"{' and '.join(given)} only {verb} with --view (the live viewer)")
+    if args.robot == "panda":
+        given = [f for f, v in (("--case", args.case), ("--gains", args.gains)) if v is not None]
+        if given:
+            verb = "chooses" if len(given) == 1 else "choose"
+            parser.error(
+                f"{' and '.join(given)} {verb} the two-link arm's paper case; --robot panda "
+                "runs its own fault scenario (give --law and --dt to change it)"
+            )
+
+
 def _animate(args: argparse.Namespace) -> int:
     from .control.gains import DSMCGains
     from .control.registry import build_gains
     from .viewer import FaultViewer
 
+    _animate_flags(args)
+    host = "127.0.0.1" if args.host is None else args.host
+    speed = 1.0 if args.speed is None else args.speed
+    case = 2 if args.case is None else args.case
+    gains_name = "two_link_tuned" if args.gains is None else args.gains
     _check_out_file(args.out, "--out")
     if args.robot == "panda":
         from .studies.panda import panda_fault_scenario
@@ -65,14 +90,14 @@ def _animate(args: argparse.Namespace) -> int:
     else:
         from .studies.paper.cases import paper_scenario
 
-        gains = build_gains("adaptive_dsmc", args.gains)
+        gains = build_gains("adaptive_dsmc", gains_name)
         options = {"law": args.law} if args.law else {}
         dt = 1e-4 if args.dt is None else args.dt
-        scenario = paper_scenario(args.case, gains, dt, **options)
+        scenario = paper_scenario(case, gains, dt, **options)
     print(f"simulating {scenario.name} ...", flush=True)
     result = scenario.run(progress=None)
     # without --view no server is started: no port is opened, no address printed
-    with FaultViewer(result.robot, meshes=args.meshes, live=args.view, host=args.host) as viewer:
+    with FaultViewer(result.robot, meshes=args.meshes, live=args.view, host=host) as viewer:
         path = viewer.save_html(result, args.out, fps=args.fps, autoplay=not args.no_autoplay)
         how = (
             "press play in the Animations panel"
@@ -82,7 +107,7 @@ def _animate(args: argparse.Namespace) -> int:
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser; {how}")
         if args.view:  # pragma: no cover - interactive
             print(f"live view at {viewer.url}")
-            viewer.play(result, speed=args.speed)
+            viewer.play(result, speed=speed)
     return 0
 
 
@@ -93,6 +118,25 @@ _LONG_PLAN = 600.0
 
 
 def _campaign(args: argparse.Namespace) -> int:
+    """``ftc-pin campaign``: the warnings about a folder's rows as one line each on stderr."""
+    import warnings
+
+    from .studies.campaign.storage import RowWarning
+
+    shown = warnings.showwarning
+
+    def one_line(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, RowWarning):
+            print(f"ftc-pin: warning: {message}", file=sys.stderr, flush=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = one_line
+        return _campaign_command(args)
+
+
+def _campaign_command(args: argparse.Namespace) -> int:
     from .studies.campaign import load_campaign, report, run_campaign
 
     if args.plan == "report":
@@ -105,6 +149,12 @@ def _campaign(args: argparse.Namespace) -> int:
     from .exceptions import CampaignError
     from .studies.campaign.spec import MAX_SCENARIOS
 
+    if args.scheduler_timeout is not None and args.scheduler is None:  # it would be ignored
+        raise FtcPinError(
+            f"--scheduler-timeout {args.scheduler_timeout:g} without --scheduler: it bounds the "
+            "wait for a Dask scheduler, and without one the runs are local; add --scheduler "
+            "tcp://HOST:PORT or drop --scheduler-timeout"
+        )
     campaign = load_campaign(args.plan)
     out = Path(args.out or f"campaign-{campaign.name}")
     _check_out_dir(str(out))
@@ -125,7 +175,7 @@ def _campaign(args: argparse.Namespace) -> int:
         out,
         workers=args.workers,
         scheduler=args.scheduler,
-        scheduler_timeout=args.scheduler_timeout,
+        scheduler_timeout=10.0 if args.scheduler_timeout is None else args.scheduler_timeout,
         keep_series=args.keep_series,
         retry_failed=not args.keep_failed,
         progress=None,
@@ -149,6 +199,17 @@ def _campaign(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _substeps(text: str) -> int:
+    from .plant.engine import MAX_SUBSTEPS
+
+    n = positive_int(text)
+    if n > MAX_SUBSTEPS:
+        raise argparse.ArgumentTypeError(
+            f"{n}: expected at most {MAX_SUBSTEPS} plant steps per control period"
+        )
+    return n
 
 
 def _fps(text: str) -> float:
@@ -262,7 +323,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--dt", type=positive_float, default=1e-4, help="control period [s] (default: 1e-4)"
     )
     p.add_argument(
-        "--substeps", type=positive_int, default=1, help="plant steps per control period"
+        "--substeps",
+        type=_substeps,
+        default=1,
+        help="plant steps per control period (1 to ftc_pin.plant.engine.MAX_SUBSTEPS)",
     )
     p.add_argument(
         "--workers", type=positive_int, default=None, help="processes (default: all cores)"
@@ -284,15 +348,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--case",
         type=int,
-        default=2,
+        default=None,
         choices=(1, 2, 3, 4),
-        help="the paper's case, for the two-link arm (default: 2)",
+        help="the paper's case, for the two-link arm only (default: 2)",
     )
     p.add_argument(
         "--gains",
         choices=("two_link_tuned", "paper"),
-        default="two_link_tuned",
-        help="gains for the two-link arm",
+        default=None,
+        help="gains for the two-link arm only (default: two_link_tuned)",
     )
     p.add_argument(
         "--law",
@@ -325,12 +389,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--host",
         type=listen_host,
-        default="127.0.0.1",
-        help="with --view: the address the live viewer listens on (default: 127.0.0.1; "
+        default=None,
+        help="with --view only: the address the live viewer listens on (default: 127.0.0.1; "
         "another one makes it reachable from the network)",
     )
-    p.add_argument("--speed", type=positive_float, default=1.0, help="live playback speed")
-    p.set_defaults(func=_animate)
+    p.add_argument(
+        "--speed",
+        type=positive_float,
+        default=None,
+        help="with --view only: live playback speed (default: 1)",
+    )
+    p.set_defaults(func=_animate, animate_parser=p)
 
     p = sub.add_parser(
         "campaign",
@@ -360,9 +429,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scheduler-timeout",
         type=positive_float,
-        default=10.0,
+        default=None,
         metavar="SECONDS",
-        help="give up if the scheduler does not answer within this time (default: 10)",
+        help="with --scheduler: give up if the scheduler does not answer within this time "
+        "(default: 10)",
     )
     p.add_argument(
         "--workers", type=positive_int, default=None, help="local processes (default: all)"

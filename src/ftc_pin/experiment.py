@@ -39,7 +39,7 @@ from .references import Reference
 from .runtime.loop import ControlLoop, Monitor, drive
 from .runtime.safety import SafetyLimits, Trip
 from .sim.log import LogError, save_result
-from .sim.loop import check_loop, fault_tuple, result_from_record
+from .sim.loop import check_loop, fault_tuple, result_from_record, warn_late_faults
 from .sim.result import SimulationResult
 
 __all__ = ["run", "software_versions"]
@@ -121,6 +121,7 @@ def run(
         raise GainError("controller", controller, "a Controller (with its model, dt and update())")
     dt, steps = check_loop(model, controller, reference, backend.dt, duration)
     faults = fault_tuple("faults", faults)
+    warn_late_faults(faults, steps * dt)
     if tuple(backend.joint_names) != tuple(model.joint_names):
         raise FaultError(
             f"the backend's joints {tuple(backend.joint_names)} are not the controller "

@@ -115,7 +115,7 @@ def add_parser(sub) -> None:
         action="store_true",
         help="confirm that the address is a real robot that may move",
     )
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, run_parser=p)
 
 
 def _stroke_reference(q0: np.ndarray, robot, stroke: float, segment: float):
@@ -137,6 +137,12 @@ def _run(args: argparse.Namespace) -> int:
     from .runtime.injection import CommandFaults
     from .runtime.safety import SafetyLimits
 
+    for fault in args.fault:  # a fault after the end would never act: the run would be healthy
+        if fault.onset >= args.duration:
+            args.run_parser.error(
+                f"argument --fault: {fault!r} starts at {fault.onset:g} s, at or after the end "
+                f"of the run (--duration {args.duration:g} s); give an onset before it"
+            )
     check_out_file(args.out, "--out", "run.parquet")
     simulated = args.address in SIMULATORS
     if not simulated and not is_loopback(args.address) and not args.i_mean_it:

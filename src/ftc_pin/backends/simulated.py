@@ -26,7 +26,7 @@ from ..exceptions import DivergenceError, FaultError, FtcPinError, GainError
 from ..faults.actuator import ActuatorFault
 from ..faults.sensor import SensorFault
 from ..plant.actuators import Actuators, drive_stages
-from ..plant.engine import ENGINES, Engine, PinocchioEngine
+from ..plant.engine import ENGINES, Engine, PinocchioEngine, check_substeps
 from ..plant.integrators import INTEGRATORS, Integrator
 from ..plant.sensors import Sensors, sensor_stages
 from ..plant.stages import ActuationStage, ActuatorFaults, JointLock, MeasurementStage
@@ -133,8 +133,7 @@ class SimulatedRobot(RobotBackend):
         n = robot.nv
         if integrator not in INTEGRATORS:
             raise GainError("integrator", integrator, "'rk4' or 'semi_implicit_euler'")
-        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-            raise GainError("substeps", substeps, "an integer >= 1")
+        substeps = check_substeps(substeps, steps)
         if disturbance is not None and not callable(disturbance):
             raise FaultError(f"disturbance = {disturbance!r}: expected a Disturbance")
         plant = robot if plant is None else plant

@@ -20,6 +20,7 @@ __all__ = ["DSMCOptions", "DeadZoneNorm", "Law"]
 DeadZoneNorm = Literal["inf", "1", "all"]
 Law = Literal["paper", "per_joint"]
 _LAWS = ("paper", "per_joint")
+_DEFAULT_LAYER_SCALE = 2.0
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,8 @@ class DSMCOptions:
             width sized to the control period, phi_i = layer_scale dt
             (H^-1)_ii (gamma_i + K_hat_i), so that one period of switching
             cannot carry J_i across the layer.
-        layer_scale: the factor c of the ``"auto"`` layer; it must exceed
+        layer_scale: the factor c of the ``"auto"`` layer (another layer refuses a
+            value other than the default 2); it must exceed
             :func:`~ftc_pin.control.workspace.layer_scale_bound` (checked when the
             controller is built), and more than 0.5 always.
         clip_to_effort: clip the torque to the URDF effort limits. With
@@ -56,7 +58,7 @@ class DSMCOptions:
 
     law: Law = "paper"
     boundary_layer: float | Literal["auto"] | None = None
-    layer_scale: float = 2.0
+    layer_scale: float = _DEFAULT_LAYER_SCALE
     clip_to_effort: bool = False
     dead_zone: DeadZoneNorm = "inf"
     adapt: bool = True
@@ -83,6 +85,13 @@ class DSMCOptions:
         if not (math.isfinite(scale) and scale > 0.5):
             raise GainError("layer_scale", self.layer_scale, "a number > 0.5")
         object.__setattr__(self, "layer_scale", scale)
+        if scale != _DEFAULT_LAYER_SCALE and layer != "auto":
+            raise GainError(
+                "layer_scale",
+                self.layer_scale,
+                f"the default {_DEFAULT_LAYER_SCALE:g} with boundary_layer={layer!r}: the "
+                "factor c sizes only the 'auto' layer; give boundary_layer='auto' to use it",
+            )
         if not isinstance(self.dead_zone, str) or self.dead_zone not in DEAD_ZONES:
             raise GainError("dead_zone", self.dead_zone, f"one of {DEAD_ZONES}")
         for name in ("clip_to_effort", "adapt"):

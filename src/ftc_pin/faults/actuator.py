@@ -92,6 +92,11 @@ class LossOfEffectiveness(ActuatorFault):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if isinstance(self.factor, (bool, np.bool_)):  # float(True) would be a healthy 1.0
+            raise FaultError(
+                f"loss-of-effectiveness factor = {self.factor!r} on joint {self.joint!r}: "
+                "expected a number in (0, 1], not a boolean"
+            )
         try:
             f = float(self.factor)
         except (TypeError, ValueError):

@@ -14,6 +14,8 @@ __all__ = ["Intermittent", "Ramp", "Schedule", "Step", "Window"]
 
 
 def _finite(name: str, value: float, *, minimum: float | None = None) -> float:
+    if isinstance(value, (bool, np.bool_)):  # float(True) is 1.0: a flag is not a number
+        raise FaultError(f"{name} = {value!r}: expected a number, not a boolean")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -123,6 +125,10 @@ class Window(Schedule):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", _finite("Window.start", self.start, minimum=0.0))
+        if isinstance(self.duration, (bool, np.bool_)):
+            raise FaultError(
+                f"Window.duration = {self.duration!r}: expected a number, not a boolean"
+            )
         try:
             d = float(self.duration)
         except (TypeError, ValueError):

@@ -46,6 +46,11 @@ def _nonneg_vector(name: str, value: object, unit: str) -> float | tuple[float, 
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
     if isinstance(value, (list, tuple, np.ndarray)):
+        if any(isinstance(x, (list, tuple, np.ndarray)) and np.ndim(x) != 0 for x in value):
+            got = f"shape {value.shape}" if isinstance(value, np.ndarray) else "nested values"
+            raise GainError(
+                name, value, f"one number >= 0 {unit} or a flat sequence, one per joint; got {got}"
+            )
         out = []
         for i, x in enumerate(value):
             out.append(_nonneg_vector(f"{name}[{i}]", x, unit))

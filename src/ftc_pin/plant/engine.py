@@ -11,6 +11,7 @@ subtract the URDF friction F(v) = damping v + coulomb sgn(v) of the plant's
 
 from __future__ import annotations
 
+import numbers
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -21,10 +22,58 @@ from ..exceptions import GainError
 from ..robot.model import Robot
 from .integrators import INTEGRATORS, Integrator, Stepper
 
-__all__ = ["ENGINES", "Engine", "PinocchioEngine"]
+__all__ = [
+    "ENGINES",
+    "MAX_PLANT_STEPS",
+    "MAX_SUBSTEPS",
+    "Engine",
+    "PinocchioEngine",
+    "check_substeps",
+]
 
 #: engine names that :func:`ftc_pin.simulate` accepts
 ENGINES = ("pinocchio", "mujoco")
+
+#: most plant steps per control period: a step of dt / 10 000 resolves any arm's
+#: dynamics (a stiff damped joint needs tens, :meth:`PinocchioEngine.check_step`)
+MAX_SUBSTEPS = 10_000
+
+#: most plant steps in one run (periods x substeps): about an hour of integration at
+#: tens of microseconds a step; a larger run is refused before it starts
+MAX_PLANT_STEPS = 10**8
+
+
+def check_substeps(substeps: object, steps: int | None = None) -> int:
+    """``substeps`` as an int in 1..:data:`MAX_SUBSTEPS`, within :data:`MAX_PLANT_STEPS`.
+
+    Args:
+        substeps: plant steps per control period.
+        steps: the run's control periods, when known (the work budget is checked).
+
+    Raises:
+        GainError: naming ``substeps``, its value, the limit and, for the budget,
+            the run's plant steps.
+    """
+    if isinstance(substeps, bool) or not isinstance(substeps, numbers.Integral) or substeps < 1:
+        raise GainError("substeps", substeps, "an integer >= 1")
+    if substeps > MAX_SUBSTEPS:
+        raise GainError(
+            "substeps",
+            substeps,
+            f"at most {MAX_SUBSTEPS} plant steps per control period "
+            "(ftc_pin.plant.engine.MAX_SUBSTEPS)",
+        )
+    if steps is not None and int(steps) * int(substeps) > MAX_PLANT_STEPS:
+        total = int(steps) * int(substeps)
+        raise GainError(
+            "substeps",
+            substeps,
+            f"a run within {MAX_PLANT_STEPS:.0e} plant steps "
+            f"(ftc_pin.plant.engine.MAX_PLANT_STEPS): {steps} periods x {substeps} substeps "
+            f"= {total:.3g} plant steps, hours of integration; use fewer substeps or a "
+            "shorter run",
+        )
+    return int(substeps)
 
 
 class Engine(ABC):
@@ -41,7 +90,7 @@ class Engine(ABC):
     def __init__(self, robot: Robot, disturbance: Disturbance | None, substeps: int) -> None:
         self.robot = robot
         self.disturbance = disturbance
-        self.substeps = int(substeps)
+        self.substeps = check_substeps(substeps)
 
     @abstractmethod
     def advance(

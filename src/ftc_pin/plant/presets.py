@@ -38,8 +38,7 @@ class PlantPreset:
     sources: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.dt, (int, float)) and np.isfinite(self.dt) and self.dt > 0):
-            raise GainError("dt", self.dt, "a control period > 0 s")
+        object.__setattr__(self, "dt", _period(self.dt))
         if not isinstance(self.actuators, Actuators):
             raise GainError("actuators", self.actuators, "an Actuators instance")
         if not isinstance(self.sensors, Sensors):
@@ -109,6 +108,19 @@ def franka_like(seed: int = 0) -> PlantPreset:
     )
 
 
+def _period(value: object) -> float:
+    """``dt`` as a finite float > 0, or a :class:`GainError` naming it."""
+    if isinstance(value, bool):
+        raise GainError("dt", value, "a control period > 0 s")
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise GainError("dt", value, "a control period > 0 s (a number)") from None
+    if not (np.isfinite(x) and x > 0):
+        raise GainError("dt", value, "a control period > 0 s")
+    return x
+
+
 def _rise_time(value: object) -> float:
     expected = "a rise time > 0 s (the rate limit is effort limit / rise time), or None"
     if isinstance(value, bool):
@@ -142,11 +154,21 @@ def from_urdf(
 
     Raises:
         ArgumentError: ``robot`` is not a :class:`~ftc_pin.Robot` (a name: load it first).
-        GainError: the robot has joints without effort limits, or ``rise_time`` is not > 0.
+        GainError: ``dt`` is not a number > 0, the robot has joints without effort
+            limits, ``rise_time`` is not > 0, or both ``rate_limit`` and
+            ``rise_time`` are given (the rise time only sets the rate limit).
     """
     if not isinstance(robot, Robot):
         hint = f" such as load_robot({robot!r})" if isinstance(robot, str) else ""
         raise ArgumentError("robot", robot, f"a Robot from ftc_pin.load_robot{hint}")
+    dt = _period(dt)
+    if rate_limit is not None and rise_time is not None:
+        raise GainError(
+            "rise_time",
+            rise_time,
+            f"None when rate_limit is given (rate_limit={rate_limit!r} N m/s; the rise time "
+            "only sets the rate limit as effort / rise time): give one of the two",
+        )
     lim = robot.effort_limit
     if not np.all(np.isfinite(lim)):
         bad = [n for n, e in zip(robot.joint_names, lim) if not np.isfinite(e)]

@@ -57,7 +57,8 @@ class Sensors:
             ``velocity="measured"`` (a finite difference has the positions' noise).
         resolution: encoder resolution [rad] (0: none); one or per joint.
         velocity: ``"measured"`` or ``"finite_difference"``.
-        velocity_cutoff: low-pass cutoff of the finite difference [Hz]; None: unfiltered.
+        velocity_cutoff: low-pass cutoff of the finite difference [Hz]; None: unfiltered
+            (only with ``velocity="finite_difference"``).
         delay: measurement delay [s], a whole number of control periods.
         seed: seed of the noise, an integer >= 0.
     """
@@ -98,6 +99,14 @@ class Sensors:
             raise GainError("seed", self.seed, "an integer >= 0")
         if self.seed < 0:  # numpy.random.default_rng refuses it, later and less clearly
             raise GainError("seed", self.seed, "an integer >= 0")
+        if self.velocity == "measured" and self.velocity_cutoff is not None:
+            # the cutoff filters the finite difference only: a measured velocity ignores it
+            raise GainError(
+                "velocity_cutoff",
+                self.velocity_cutoff,
+                "None with velocity='measured' (the cutoff low-passes the finite difference "
+                "of the positions; give velocity='finite_difference' to filter it)",
+            )
         if self.velocity == "finite_difference" and np.any(np.asarray(self.velocity_noise)):
             # the velocity is made from the measured positions: it has no noise of its own,
             # the position noise reaches it through the difference

@@ -27,6 +27,8 @@ from .urdf_links import (
 )
 
 __all__ = [
+    "MAX_JOINTS",
+    "MAX_LINKS",
     "MAX_URDF_BYTES",
     "SUPPORTED_JOINT_TYPES",
     "UrdfSummary",
@@ -37,10 +39,20 @@ __all__ = [
 #: Largest URDF file accepted [bytes]. Real arm descriptions are well under 1 MB.
 MAX_URDF_BYTES = 20 * 1024 * 1024
 
+#: Most movable (revolute, continuous, prismatic) joints accepted. An arm has 6-7, a
+#: humanoid about 60; Pinocchio's model data grows so fast with the joint count that
+#: 500 joints exhaust 8 GB in ``createData`` (a raw MemoryError), and more crash it.
+MAX_JOINTS = 200
+
+#: Most ``<link>`` elements accepted (fixed joints included): urdfdom and Pinocchio walk
+#: the tree recursively, and a chain of about 4000 links crashes the process.
+MAX_LINKS = 1000
+
 #: Joint types ftc_pin simulates; ``fixed`` joints are merged by Pinocchio.
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 _LIMITED_TYPES = ("revolute", "prismatic")
+_MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
 
 
 @dataclass(frozen=True)
@@ -220,7 +232,10 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
 
     Raises:
         UrdfError: the file is missing, too large, not well-formed XML, not a
-            URDF, or has an element that is invalid (see the message).
+            URDF, has more than :data:`MAX_JOINTS` movable joints or
+            :data:`MAX_LINKS` links (checked before Pinocchio builds anything, even
+            for joints that will be locked), or has an element that is invalid (a
+            number urdfdom cannot read, such as ``" 2.6 "``, included; see the message).
         UnsupportedJointError: a joint type other than revolute, continuous,
             prismatic or fixed, or a ``<mimic>`` joint.
     """
@@ -277,6 +292,20 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
         link_lines[name] = link.sourceline
     if not links:
         raise UrdfError(path, "has no <link>; expected at least one", line=root.sourceline)
+    n_movable = sum(j.get("type") in _MOVABLE_TYPES for j in root.findall("joint"))
+    if n_movable > MAX_JOINTS:
+        raise UrdfError(
+            path,
+            f"has {n_movable} movable joints; at most {MAX_JOINTS} are accepted "
+            "(ftc_pin.robot.urdf_check.MAX_JOINTS): an arm has 6-7, a humanoid about 60, "
+            "and Pinocchio's data for hundreds of joints does not fit in memory",
+        )
+    if len(links) > MAX_LINKS:
+        raise UrdfError(
+            path,
+            f"has {len(links)} links; at most {MAX_LINKS} are accepted "
+            "(ftc_pin.robot.urdf_check.MAX_LINKS), since Pinocchio walks the tree recursively",
+        )
 
     locked = frozenset(locked)
     movable: list[str] = []

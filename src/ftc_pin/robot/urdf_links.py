@@ -8,6 +8,7 @@ and what was expected, and every suspicious value warns with a
 
 from __future__ import annotations
 
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -27,6 +28,14 @@ class UrdfWarning(UserWarning):
     """A URDF that loads but holds something suspicious; the message names file and line."""
 
 
+#: a number as urdfdom's ``strToDouble`` (a C++ stream in the classic locale) reads it
+#: whole: optional sign, digits with an optional point, optional exponent. Python's
+#: ``float`` also takes "1_0", "nan", "inf" and trailing whitespace; urdfdom does not.
+_URDFDOM_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+#: what a C++ stream skips before a number
+_CPP_SPACE = " \t\n\r\v\f"
+
+
 def _floats(
     path: Path,
     el: etree._Element,
@@ -35,7 +44,12 @@ def _floats(
     what: str,
     default: np.ndarray | None = None,
 ) -> np.ndarray:
-    """``n`` finite numbers from ``el.get(attr)``; ``default`` when the attribute is absent."""
+    """``n`` finite numbers from ``el.get(attr)``; ``default`` when the attribute is absent.
+
+    Each number must be one urdfdom reads (:data:`_URDFDOM_NUMBER`): urdfdom
+    drops an element whose number it cannot read (a mass, a limit) with a C++
+    message on stderr, and the model would load without it, silently wrong.
+    """
     raw = el.get(attr)
     if raw is None:
         if default is not None:
@@ -57,6 +71,25 @@ def _floats(
             element=what,
             line=el.sourceline,
         )
+    # urdfdom reads one number with strToDouble (leading whitespace skipped, nothing after
+    # it), and a vector by splitting on single spaces and reading each piece so
+    pieces = [raw] if n == 1 else [x for x in raw.split(" ") if x]
+    for piece in pieces:
+        if not _URDFDOM_NUMBER.fullmatch(piece.lstrip(_CPP_SPACE)):
+            why = (
+                "has whitespace after the number"
+                if piece.rstrip(_CPP_SPACE) != piece and n == 1
+                else "is not a decimal number urdfdom can read"
+            )
+            raise UrdfError(
+                path,
+                f"attribute {attr}={raw!r} {why} (urdfdom would drop the element, loading "
+                f"the model without it, or refuse the file); expected {n} finite decimal "
+                f"number(s) such as "
+                f"{' '.join(['1.5'] * n)!r}",
+                element=what,
+                line=el.sourceline,
+            )
     return vals
 
 

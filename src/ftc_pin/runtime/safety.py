@@ -41,10 +41,25 @@ from ..exceptions import GainError
 from ..robot.model import Robot
 from . import safety_kernels as _kernels
 
-__all__ = ["KMAX_TORQUE_RATE", "SafetyLayer", "SafetyLimits", "SafetyReport", "Trip"]
+__all__ = [
+    "KMAX_TORQUE_RATE",
+    "MAX_CHATTER_PERIODS",
+    "MAX_WATCHDOG_PERIODS",
+    "SafetyLayer",
+    "SafetyLimits",
+    "SafetyReport",
+    "Trip",
+]
 
 #: libfranka's ``kMaxTorqueRate`` [N m/s], the same on every joint
 KMAX_TORQUE_RATE = 1000.0
+
+#: the longest chatter window [periods] (1000 s at 1 kHz); the layer keeps one flag (a byte)
+#: per period
+MAX_CHATTER_PERIODS = 1_000_000
+
+#: the longest watchdog gap [periods] (10 s at 1 kHz); ``watchdog_periods=None`` switches it off
+MAX_WATCHDOG_PERIODS = 10_000
 
 RateAction = Literal["limit", "stop", "off"]
 RangeAction = Literal["clip", "stop", "off"]
@@ -60,12 +75,13 @@ class SafetyLimits:
         max_torque_rate: [N m/s] per joint (one value or nv values).
         torque_rate: ``"limit"`` (libfranka's ``limitRate``), ``"stop"`` or ``"off"``.
         chatter_periods, chatter_fraction: with ``"limit"``, stop when the limit
-            bound in at least this fraction of the last this many periods.
+            bound in at least this fraction of the last this many periods (at
+            most :data:`MAX_CHATTER_PERIODS`).
         torque: ``"clip"`` to the URDF effort limits, ``"stop"`` past them, or ``"off"``.
         position_margin: stop this close to a URDF position limit [rad] (None: off).
         velocity_fraction: stop above this fraction of a URDF velocity limit (None: off).
         watchdog_periods: stop when more than this many periods pass between two
-            readings (None: off).
+            readings (None: off; at most :data:`MAX_WATCHDOG_PERIODS`).
         stop_on_fault: stop when the loop's monitor reports a fault.
     """
 
@@ -96,14 +112,19 @@ class SafetyLimits:
             rate = np.array([math.nan])
         if rate.ndim != 1 or not np.all(np.isfinite(rate) & (rate > 0)):
             raise GainError("SafetyLimits.max_torque_rate", self.max_torque_rate, "rates > 0 N m/s")
-        _count("SafetyLimits.chatter_periods", self.chatter_periods)
+        _count("SafetyLimits.chatter_periods", self.chatter_periods, MAX_CHATTER_PERIODS)
         f = self.chatter_fraction
         if isinstance(f, bool) or not (isinstance(f, (int, float)) and 0 < f <= 1):
             raise GainError("SafetyLimits.chatter_fraction", f, "a fraction in (0, 1]")
         if not isinstance(self.stop_on_fault, bool):
             raise GainError("SafetyLimits.stop_on_fault", self.stop_on_fault, "True or False")
         if self.watchdog_periods is not None:
-            _count("SafetyLimits.watchdog_periods", self.watchdog_periods)
+            _count(
+                "SafetyLimits.watchdog_periods",
+                self.watchdog_periods,
+                MAX_WATCHDOG_PERIODS,
+                " (None switches the watchdog off)",
+            )
         for name, x in (
             ("position_margin", self.position_margin),
             ("velocity_fraction", self.velocity_fraction),
@@ -120,9 +141,9 @@ class SafetyLimits:
         return cls(mode="record")
 
 
-def _count(name: str, x: object) -> None:
-    if isinstance(x, bool) or not isinstance(x, int) or x < 1:
-        raise GainError(name, x, "an integer >= 1")
+def _count(name: str, x: object, most: int, hint: str = "") -> None:
+    if isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= most:
+        raise GainError(name, x, f"an integer in 1..{most}{hint}")
 
 
 @dataclass(frozen=True)

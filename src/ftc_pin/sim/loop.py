@@ -25,6 +25,7 @@ returns NaN arrays.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,7 +48,7 @@ from ..runtime.loop import ControlLoop, Record, drive
 from ..runtime.safety import SafetyLimits
 from .result import SimulationResult
 
-__all__ = ["check_loop", "fault_tuple", "result_from_record", "simulate"]
+__all__ = ["check_loop", "fault_tuple", "result_from_record", "simulate", "warn_late_faults"]
 
 
 def check_loop(
@@ -103,6 +104,25 @@ def fault_tuple(name: str, faults: object) -> tuple:
         raise ArgumentError(
             name, faults, "a fault or a list of faults (e.g. [LockedJoint(...)])"
         ) from None
+
+
+def warn_late_faults(faults: tuple, duration: float, *, stacklevel: int = 3) -> None:
+    """Warn (``UserWarning``) about each fault whose schedule starts at or after ``duration``.
+
+    Such a fault never acts, and the run is as healthy as one without it. A warning,
+    not an error: a sweep over onsets may pass the end on purpose; the warning makes
+    sure it is not by mistake (``duration`` in place of ``onset``, seconds for periods).
+    """
+    for f in faults:
+        onset = getattr(f, "onset", None)
+        if isinstance(onset, (int, float)) and onset >= duration:
+            warnings.warn(
+                f"fault {f!r} starts at {onset:g} s, at or after the end of the run "
+                f"(duration = {duration:g} s): it never acts and the run is healthy; give "
+                "an onset before the end or a longer duration",
+                UserWarning,
+                stacklevel=stacklevel,
+            )
 
 
 def result_from_record(
@@ -247,6 +267,9 @@ def simulate(
     Raises:
         DivergenceError: a non-finite or runaway state or torque (time, step, joint).
         DimensionError: the controller returned a torque of the wrong size.
+
+    Warns:
+        UserWarning: a fault starts at or after ``duration`` (it would never act).
         FaultError: a fault names a joint that does not exist, the sizes
             disagree, or the plant's joints differ from the model's.
         GainError: a bad period, duration, integrator, substeps, max_velocity,
@@ -259,6 +282,7 @@ def simulate(
     dt, steps = check_loop(robot, controller, reference, dt, duration)
     faults = fault_tuple("faults", faults)
     command_faults = fault_tuple("command_faults", command_faults)
+    warn_late_faults(faults + command_faults, steps * dt)
     sim = SimulatedRobot(
         robot,
         dt,

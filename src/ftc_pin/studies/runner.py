@@ -8,8 +8,10 @@ whether or not a run finished in between; ``ftc-pin --log FILE`` also writes
 them to a file (on a terminal too). On SIGINT or SIGTERM it stops cleanly:
 pending runs are cancelled, worker processes are ended (a further signal during
 that is ignored), and :class:`Interrupted` is raised in the caller, which keeps
-every result it already received. Workers ignore SIGINT (a Ctrl-C reaches the
-whole process group; the parent ends them) and exit if their parent dies.
+every result it already received. A run that swallowed the signal (a broad
+``except``) yields no result, and every further signal raises again. Workers
+ignore SIGINT (a Ctrl-C reaches the whole process group; the parent ends them)
+and exit if their parent dies.
 """
 
 from __future__ import annotations
@@ -138,13 +140,16 @@ class Progress:
 class _SignalGuard:
     """Turn SIGINT and SIGTERM into :class:`Interrupted` in the main thread while active.
 
-    Only the first signal raises: a second one (an impatient Ctrl-C) while the
-    workers are being ended is ignored, so that the clean-up is not cut short.
+    Every signal raises, so a run that swallowed the first one (a broad ``except``
+    in user code) still stops on the next; only while ``shielded`` (the workers
+    are being ended) is a further signal recorded and not raised, so that the
+    clean-up is not cut short. ``signum`` is the first signal received, if any.
     """
 
     def __enter__(self) -> _SignalGuard:
         self._old: dict[int, Any] = {}
         self.signum: int | None = None
+        self.shielded = False
         try:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._old[sig] = signal.signal(sig, self._raise)
@@ -153,10 +158,16 @@ class _SignalGuard:
         return self
 
     def _raise(self, signum: int, frame: object) -> None:
-        if self.signum is not None:
+        if self.signum is None:
+            self.signum = signum
+        if self.shielded:
             return
-        self.signum = signum
         raise Interrupted(signum)
+
+    def check(self) -> None:
+        """Raise :class:`Interrupted` if a signal came (and was swallowed by the run)."""
+        if self.signum is not None:
+            raise Interrupted(self.signum)
 
     def __exit__(self, *exc: object) -> None:
         for sig, old in self._old.items():
@@ -213,23 +224,24 @@ def run_all(
         raise ArgumentError("scheduler_timeout", t, "a finite number of seconds > 0")
     bar = Progress(len(items), desc, enabled=progress)
     try:
-        with _SignalGuard():
+        with _SignalGuard() as guard:
             if not items:
                 return
             if scheduler is not None:
-                yield from _dask(fn, items, scheduler, scheduler_timeout, bar)
+                yield from _dask(fn, items, scheduler, scheduler_timeout, bar, guard)
             elif n == 1 or len(items) == 1:
                 for i, item in enumerate(items):
                     out = fn(item)
+                    guard.check()  # a run that caught Interrupted gives no result
                     bar.update()
                     yield i, out
             else:
-                yield from _pool(fn, items, min(n, len(items)), bar)
+                yield from _pool(fn, items, min(n, len(items)), bar, guard)
     finally:
         bar.close()
 
 
-def _pool(fn, items, n, bar) -> Iterator[tuple[int, Any]]:
+def _pool(fn, items, n, bar, guard) -> Iterator[tuple[int, Any]]:
     pool = ProcessPoolExecutor(
         n, mp_context=get_context("spawn"), initializer=_worker_init, initargs=(os.getpid(),)
     )
@@ -244,6 +256,7 @@ def _pool(fn, items, n, bar) -> Iterator[tuple[int, Any]]:
                 bar.update()
                 yield futures[fut], out
     except BaseException:
+        guard.shielded = True
         procs = list((getattr(pool, "_processes", None) or {}).values())
         manager = getattr(pool, "_executor_manager_thread", None)
         pool.shutdown(wait=False, cancel_futures=True)
@@ -261,29 +274,14 @@ def _pool(fn, items, n, bar) -> Iterator[tuple[int, Any]]:
         pool.shutdown(wait=True)
 
 
-def _dask(fn, items, scheduler, timeout, bar) -> Iterator[tuple[int, Any]]:
+def _dask(fn, items, scheduler, timeout, bar, guard) -> Iterator[tuple[int, Any]]:
     try:
-        from dask.distributed import Client
         from dask.distributed import as_completed as dask_as_completed
     except ImportError:  # pragma: no cover - an extra
         raise FtcPinError(
             "--scheduler needs dask.distributed: pip install 'ftc_pin[dask]'"
         ) from None
-    if not isinstance(scheduler, str) or "://" not in scheduler:
-        raise ArgumentError(
-            "scheduler", scheduler, "a Dask scheduler address such as tcp://host:8786"
-        )
-    try:
-        client = Client(scheduler, timeout=timeout)
-    except ValueError as exc:  # distributed: "missing port number", "unknown address scheme"
-        raise ArgumentError(
-            "scheduler", scheduler, f"a Dask scheduler address such as tcp://host:8786 ({exc})"
-        ) from None
-    except (OSError, TimeoutError) as exc:  # distributed: "Timed out trying to connect ..."
-        raise FtcPinError(
-            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s "
-            f"({type(exc).__name__}: {exc}); is it running, and is the address right?"
-        ) from None
+    client = _connect(scheduler, timeout)
     with client:
         futures = [client.submit(fn, item, pure=False) for item in items]
         index = {f.key: i for i, f in enumerate(futures)}
@@ -293,5 +291,86 @@ def _dask(fn, items, scheduler, timeout, bar) -> Iterator[tuple[int, Any]]:
                 bar.update()
                 yield index[fut.key], out
         except BaseException:
+            guard.shielded = True
             client.cancel(futures)
             raise
+
+
+#: seconds past ``scheduler_timeout`` that :func:`_connect` waits for the client itself
+CONNECT_SLACK = 1.0
+
+
+def _check_address(scheduler: object) -> str:
+    """``scheduler`` if distributed can parse it as an address, else :class:`ArgumentError`."""
+    from distributed.comm import get_address_host_port, parse_address
+    from distributed.comm.registry import get_backend
+
+    expected = "a Dask scheduler address such as tcp://host:8786"
+    if not isinstance(scheduler, str) or "://" not in scheduler:
+        raise ArgumentError("scheduler", scheduler, expected)
+    try:
+        scheme, _ = parse_address(scheduler)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            get_address_host_port(scheduler)
+    except ValueError as exc:  # "missing port number", "unknown address scheme"
+        raise ArgumentError("scheduler", scheduler, f"{expected} ({exc})") from None
+    return scheduler
+
+
+def _connect(scheduler: str, timeout: float):
+    """A ``distributed.Client`` of ``scheduler``, or an :class:`FtcPinError` within the timeout.
+
+    The client is made in a thread and waited for at most ``timeout`` +
+    :data:`CONNECT_SLACK` seconds of wall-clock time: a server that accepts the
+    connection and never answers as a scheduler (an HTTP server) would hold
+    distributed's handshake for much longer than its own ``timeout``. Anything
+    that is not a scheduler's answer (distributed reads a garbage frame length,
+    a protocol error) is reported as "not a Dask scheduler".
+    """
+    from dask.distributed import Client
+
+    _check_address(scheduler)
+    lock = threading.Lock()
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except BaseException as exc:
+            box["error"] = exc
+            return
+        with lock:
+            if box.get("gave_up"):
+                client.close()
+            else:
+                box["client"] = client
+
+    th = threading.Thread(target=connect, name="ftc_pin dask connect", daemon=True)
+    th.start()
+    try:
+        th.join(timeout + CONNECT_SLACK)
+    finally:
+        with lock:
+            if "client" not in box:
+                box["gave_up"] = True
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error")
+    hint = "is it running, and is the address right?"
+    if exc is None:
+        raise FtcPinError(
+            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s: no scheduler "
+            f"answered (something accepts connections there but does not speak Dask); {hint}"
+        )
+    if isinstance(exc, (OSError, TimeoutError)):  # distributed: "Timed out trying to connect"
+        raise FtcPinError(
+            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s "
+            f"({type(exc).__name__}: {exc}); {hint}"
+        ) from None
+    what = f"{type(exc).__name__}: {exc}"
+    if len(what) > 200:
+        what = what[:197] + "..."
+    raise FtcPinError(
+        f"{scheduler}: not a Dask scheduler ({what}); is the address that of a Dask scheduler?"
+    ) from None

@@ -17,9 +17,17 @@ from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
 from .families import FAMILIES
 from .report import evaluate_all, summarize, write_report
-from .tune import load_presets, tune, tuning_plan
+from .tune import MAX_TRIALS, load_presets, tune, tuning_plan
 
 __all__ = ["add_parsers"]
+
+
+def _trials(text: str) -> int:
+    """``--trials``: an integer in [1, MAX_TRIALS]."""
+    n = positive_int(text)
+    if n > MAX_TRIALS:
+        raise argparse.ArgumentTypeError(f"{n}: expected at most MAX_TRIALS = {MAX_TRIALS} trials")
+    return n
 
 
 def _list(choices):
@@ -61,7 +69,12 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="work folder (default: benchmark-out)",
     )
     p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all)")
-    p.add_argument("--trials", type=positive_int, default=16, help="tuning budget per controller")
+    p.add_argument(
+        "--trials",
+        type=_trials,
+        default=16,
+        help=f"tuning budget per controller, at most {MAX_TRIALS} (default: 16)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser")
 
 

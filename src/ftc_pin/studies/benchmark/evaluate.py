@@ -34,6 +34,7 @@ import numpy as np
 from ...analysis.feasibility import check_feasible
 from ...exceptions import DivergenceError
 from ...sim.loop import simulate
+from ..runner import Interrupted
 from .cases import DT, DURATION, Case, model_of, plant_of, preset_of, reference_of
 from .families import family
 
@@ -126,6 +127,8 @@ def run_case(args: tuple[str, Mapping[str, float], Case]) -> dict[str, Any]:
         )
     except DivergenceError as exc:
         row.update(status="diverged", error=str(exc))
+    except Interrupted:  # a signal stops the tuning or the evaluation: no row for this run
+        raise
     except Exception as exc:  # a failed run is a row; the report counts them apart
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
     row["cost"] = cost(row)

@@ -33,14 +33,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ...exceptions import FtcPinError, GainError
+from ...exceptions import ArgumentError, FtcPinError
 from ..provenance import digest, seal, why_not_current
 from ..runner import run_all
 from .cases import cases
 from .evaluate import run_case
 from .families import FAMILIES, family
 
-__all__ = ["OBJECTIVE", "load_presets", "tune", "tune_family", "tuning_plan"]
+__all__ = ["MAX_TRIALS", "OBJECTIVE", "load_presets", "tune", "tune_family", "tuning_plan"]
+
+#: the largest tuning budget per controller (each trial runs every training case)
+MAX_TRIALS = 100_000
 
 OBJECTIVE = (
     "mean over the training cases of: worst |z| after the fault onset [rad, capped at 1] "
@@ -182,8 +185,8 @@ def tune(
 
     Returns the presets document (also written to ``<out>/presets.json``).
     """
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise GainError("trials", trials, "an integer >= 1")
+    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= MAX_TRIALS:
+        raise ArgumentError("trials", trials, f"an integer in [1, MAX_TRIALS = {MAX_TRIALS}]")
     names = list(controllers or FAMILIES)
     for n in names:
         family(n)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ...exceptions import CampaignError
 from ..provenance import stamp
-from .storage import load_plan, load_rows, pandas, rows_dir, write_table
+from .storage import RowWarning, load_plan, load_rows, pandas, rows_dir, write_table
 
 __all__ = ["report", "summarize"]
 
@@ -87,9 +87,11 @@ def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
         )
     if len(rows) < len(plan):
         warnings.warn(
-            f"{out}: {len(plan) - len(rows)} of the plan's {len(plan)} scenarios have no "
-            "current row (not run yet, or set apart); the report counts the other "
-            f"{len(rows)}; run the campaign again to complete it",
+            RowWarning(
+                f"{out}: {len(plan) - len(rows)} of the plan's {len(plan)} scenarios have no "
+                "current row (not run yet, or set apart); the report counts the other "
+                f"{len(rows)}; run the campaign again to complete it"
+            ),
             stacklevel=2,
         )
     df = write_table(out, rows)

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from ...exceptions import CampaignError, DivergenceError
+from ...exceptions import DivergenceError
 from ..provenance import digest
-from ..runner import run_all
+from ..runner import Interrupted, run_all
 from .spec import Campaign, ScenarioSpec
 from .storage import Planned, load_rows, rows_dir, write_plan, write_row, write_series, write_table
 
@@ -43,7 +43,7 @@ def _plan(specs: list[ScenarioSpec]) -> dict[str, Planned]:
 
 
 def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str, Any]:
-    """Run one scenario and return its row; failures become rows, never exceptions."""
+    """Run one scenario and return its row; failures become rows, a signal raises."""
     row = spec.params()
     t0 = time.perf_counter()
     metrics: dict[str, Any] = {
@@ -104,6 +104,8 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
             )
     except DivergenceError as exc:
         metrics.update(status="diverged", error=str(exc))
+    except Interrupted:  # a signal stops the campaign; the interrupted run has no row
+        raise
     except Exception as exc:  # a failed scenario is a row, not a crash
         metrics.update(status="failed", error=f"{type(exc).__name__}: {exc}")
     row.update(metrics)
@@ -194,18 +196,12 @@ def run_campaign(
     t0 = time.perf_counter()
     campaign.check()
     out = Path(out_dir)
-    specs = campaign.scenarios(keep_series=keep_series)
-    ids = [s.id for s in specs]
-    if len(set(ids)) != len(ids):
-        dup = next(i for i in ids if ids.count(i) > 1)
-        raise CampaignError(
-            f"campaign {campaign.name!r} describes scenario {dup} twice (the same robot, "
-            "controller, fault and onset); remove the duplicate from the grid or the draws"
-        )
+    specs = campaign.scenarios(keep_series=keep_series)  # check() refused duplicates
     rows_dir(out).mkdir(parents=True, exist_ok=True)
     plan = _plan(specs)
     write_plan(out, asdict(campaign), plan)
-    done = {r["scenario"]: r for r in load_rows(out, plan)}
+    said: set[str] = set()  # each warning about the folder's rows once per run
+    done = {r["scenario"]: r for r in load_rows(out, plan, said=said)}
     if retry_failed:
         done = {k: r for k, r in done.items() if r["status"] != "failed"}
     todo = [s for s in specs if s.id not in done]
@@ -225,5 +221,5 @@ def run_campaign(
             write_row(out, row, plan[row["scenario"]].digest)
             computed.append(str(row["scenario"]))
     finally:
-        df = write_table(out, load_rows(out, plan))
+        df = write_table(out, load_rows(out, plan, said=said))
     return CampaignResult(df, out, computed, reused, time.perf_counter() - t0)

@@ -99,7 +99,9 @@ class RobotSpec:
         plant: the true plant, ``{}`` for the ideal loop, else a table with
             ``preset`` (``"ideal"``, ``"franka_like"`` or ``"from_urdf"``),
             ``payload`` (``{link, mass, com}``, unmodelled by the controller)
-            and ``seed`` (of the sensor noise).
+            and ``seed`` (of the sensor noise; refused with the ideal preset,
+            which has none). ``preset = "ideal"`` is dropped, so it and ``{}``
+            are the same plant and the same scenario ids.
     """
 
     source: str
@@ -108,6 +110,13 @@ class RobotSpec:
     reference: Mapping[str, Any] = field(default_factory=lambda: {"kind": "paper"})
     start_on_reference: bool = False
     plant: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # ``preset = "ideal"`` is the default: the same plant, hence the same scenario id
+        if isinstance(self.plant, Mapping) and self.plant.get("preset") == "ideal":
+            object.__setattr__(
+                self, "plant", {k: v for k, v in self.plant.items() if k != "preset"}
+            )
 
 
 @dataclass(frozen=True)
@@ -134,7 +143,8 @@ class FaultSet:
     Attributes:
         kinds: one or more of ``loss_of_effectiveness`` (factor = e), ``stuck``
             (factor = value [N m]), ``bias`` (factor = bias [N m]) and ``locked``
-            (factor ignored); the grid and the random draws cover each kind.
+            (no factor: its grid is joints x onsets, its draws a joint and an
+            onset, its rows have factor NaN); the grid and the draws cover each kind.
         joints: joint names (or indices) for the grid and the random draws.
         factors: factor values of the grid.
         onsets: onset times of the grid [s].
@@ -320,6 +330,7 @@ class Campaign:
                     raise CampaignError(
                         f"{where}: controller {c.name!r} on {r.source!r}: {exc}"
                     ) from None
+        self._check_unique()
         # one whole scenario per robot and controller, as a run builds it, and the loop's
         # own check of its inputs (the controller's period, the reference's size)
         kind, joint, factor, onset = self.fault_list()[0]
@@ -346,6 +357,25 @@ class Campaign:
                         f"{where}: controller {c.name!r} on {r.source!r}: {exc}"
                     ) from None
 
+    def _check_unique(self) -> None:
+        """Refuse a plan that describes one scenario twice (two equal robots, equal draws)."""
+        seen: dict[str, ScenarioSpec] = {}
+        for s in self.scenarios():
+            first = seen.setdefault(s.id, s)
+            if first is not s:
+                fault = "healthy"
+                if s.fault_kind is not None:
+                    fault = f"{s.fault_kind} on {s.fault_joint!r}, factor {s.factor!r}"
+                    fault += f", onset {s.onset!r}"
+                r = [i for i, x in enumerate(self.robots) if x == s.robot]
+                robots = f"robots{r}" if len(r) > 1 else f"robot {s.robot.source!r}"
+                raise CampaignError(
+                    f"campaign {self.name!r}: scenario {s.id} ({robots}, controller "
+                    f"{s.controller.name!r}, {fault}) is described twice; remove the duplicate "
+                    'from [[robots]] (an omitted plant, plant = {} and preset = "ideal" are '
+                    "the same plant), the grid or the random draws"
+                )
+
     # ------------------------------------------------------------- expansion
     def fault_list(self) -> list[tuple[str | None, str | int | None, float | None, float | None]]:
         """(kind, joint, factor, onset) of every fault: healthy, grid, then random draws."""
@@ -354,23 +384,20 @@ class Campaign:
         if f.healthy:
             out.append((None, None, None, None))
         for kind in f.kinds:
+            # a locked joint has no factor: one fault per joint and onset, factor None
+            factors = (None,) if kind == "locked" else tuple(float(x) for x in f.factors)
             for j in f.joints:
-                for factor in f.factors:
+                for factor in factors:
                     for onset in f.onsets:
-                        out.append((kind, j, float(factor), float(onset)))
+                        out.append((kind, j, factor, float(onset)))
         if f.random_count:
             rng = np.random.default_rng(self.seed)
             for kind in f.kinds:
                 for _ in range(f.random_count):
                     j = f.joints[int(rng.integers(len(f.joints)))]
-                    out.append(
-                        (
-                            kind,
-                            j,
-                            float(np.round(rng.uniform(*f.random_factor), 6)),
-                            float(np.round(rng.uniform(*f.random_onset), 6)),
-                        )
-                    )
+                    factor = float(np.round(rng.uniform(*f.random_factor), 6))  # drawn anyway
+                    onset = float(np.round(rng.uniform(*f.random_onset), 6))
+                    out.append((kind, j, None if kind == "locked" else factor, onset))
         return out
 
     def scenarios(self, *, keep_series: bool = False) -> list[ScenarioSpec]:

@@ -34,6 +34,7 @@ from ..provenance import PROVENANCE_KEYS, digest, seal, why_not_current
 __all__ = [
     "PLAN_FILE",
     "ROW_COLUMNS",
+    "RowWarning",
     "Planned",
     "from_json",
     "json_safe",
@@ -80,6 +81,10 @@ PLAN_FILE = "campaign.json"
 
 #: where a row that may not be reused goes, by its :class:`~ftc_pin.studies.provenance.NotCurrent`
 _FOLDERS = {"unsealed": "bad", "edited": "bad", "foreign": "foreign", "stale": "stale"}
+
+
+class RowWarning(UserWarning):
+    """Row files of a campaign folder that were set apart or not read (one line each)."""
 
 
 class Planned(NamedTuple):
@@ -213,13 +218,19 @@ def _read_row(path: Path, planned: Planned) -> tuple[dict[str, Any] | None, str,
 
 
 def load_rows(
-    out: str | Path, plan: Mapping[str, Planned], *, quarantine: bool = True
+    out: str | Path,
+    plan: Mapping[str, Planned],
+    *,
+    quarantine: bool = True,
+    said: set[str] | None = None,
 ) -> list[dict[str, Any]]:
     """The rows of ``plan`` (``{scenario id: Planned}``) that the current code computed for it.
 
     The other row files of the plan are moved to ``rows/bad/``, ``rows/foreign/`` or
-    ``rows/stale/`` (``quarantine=False``: left in place), with one warning line per
-    reason; row files of scenarios not in the plan are not read.
+    ``rows/stale/`` (``quarantine=False``: left in place), with one :class:`RowWarning`
+    per reason; row files of scenarios not in the plan are not read. ``said``: the
+    warnings given already (skipped, and the new ones added), so that one run of a
+    campaign, which reads its rows before and after computing, gives each once.
     """
     rows = []
     apart: dict[tuple[str, str], list[str]] = {}
@@ -238,20 +249,24 @@ def load_rows(
             dest = p.parent / folder
             dest.mkdir(exist_ok=True)
             os.replace(p, dest / p.name)
+    notes = []
     for (folder, why), names in apart.items():
         shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
         where = f"moved to rows/{folder}/" if quarantine else "not used"
-        warnings.warn(
+        notes.append(
             f"{rows_dir(out)}: {len(names)} bad campaign row(s) ({shown}): {why}; "
-            f"{where}, recomputed by the next run",
-            stacklevel=2,
+            f"{where}, recomputed by the next run"
         )
     if other:
-        warnings.warn(
-            f"{rows_dir(out)}: {other} row file(s) of scenarios that are not in this plan; "
-            "not read",
-            stacklevel=2,
+        notes.append(
+            f"{rows_dir(out)}: {other} row file(s) of scenarios that are not in this plan; not read"
         )
+    for note in notes:
+        if said is not None:
+            if note in said:
+                continue
+            said.add(note)
+        warnings.warn(note, RowWarning, stacklevel=2)
     return rows
 
 

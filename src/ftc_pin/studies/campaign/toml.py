@@ -24,6 +24,7 @@ from typing import Any
 
 from ...exceptions import CampaignError
 from .spec import Campaign, ControllerSpec, FaultSet, RobotSpec
+from .validate import min_hold_error
 from .values import (
     MAX_SCENARIOS,
     bad,
@@ -68,6 +69,11 @@ def load_campaign(path: str | Path) -> Campaign:
         data = tomllib.loads(text_)
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise CampaignError(
+            f"{path}: arrays or tables nested too deeply to read; "
+            "expected a TOML campaign plan (docs/campaigns.md)"
+        ) from None
     return campaign_from_dict(data, source=str(path))
 
 
@@ -77,9 +83,17 @@ def campaign_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Ca
         return _campaign(data, source)
     except CampaignError as exc:
         raise CampaignError(f"{source}: {exc}") from None
+    except RecursionError:  # a value nested too deeply for the checks (or the digest)
+        raise CampaignError(
+            f"{source}: a value is nested too deeply; expected the tables of a campaign plan"
+        ) from None
 
 
 # ------------------------------------------------------------------ value checks
+def _numeric(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and x == x
+
+
 def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
     table(data, "", ("campaign", "robots", "controllers", "faults", "disturbance"))
     head = table(
@@ -134,6 +148,13 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
     )
     rnd = table(fd.get("random", {}), "faults.random", ("count", "factor", "onset"))
     kinds = fd.get("kind", "loss_of_effectiveness")
+    if "factor" in rnd and kinds in ("locked", ["locked"]):  # the draw would be ignored
+        raise bad(
+            "faults.random.factor",
+            rnd["factor"],
+            'no factor with faults.kind = "locked": a locked joint has none (its random '
+            "draws are a joint and an onset); remove it",
+        )
     faults = FaultSet(
         kinds=(kinds,) if isinstance(kinds, str) else text_list(kinds, "faults.kind"),
         joints=joint_list(fd.get("joints", ()), "faults.joints"),
@@ -145,6 +166,9 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
         random_onset=pair(rnd.get("onset", [1.0, 1.0]), "faults.random.onset"),
         healthy=boolean(fd.get("healthy", False), "faults.healthy"),
     )
+    if "min_hold" in head and _numeric(head["min_hold"]) and _numeric(head.get("duration")):
+        if not head["min_hold"] < head["duration"]:  # given, even = the default: refused
+            raise min_hold_error(head["min_hold"], head["duration"])
     dist = data.get("disturbance")
     if dist is not None:
         dist = dict(table(dist, "disturbance"))

@@ -31,10 +31,22 @@ from .values import (
     whole,
 )
 
-__all__ = ["MIN_STEPS", "check_together", "check_values", "plan_size"]
+__all__ = ["MIN_HOLD", "MIN_STEPS", "check_together", "check_values", "min_hold_error", "plan_size"]
 
 #: the fewest control periods a run may have: ``duration / dt >= MIN_STEPS``
 MIN_STEPS = 10
+
+#: the default ``campaign.min_hold`` [s]; a value given (in TOML: any) must be < duration
+MIN_HOLD = 1.0
+
+
+def min_hold_error(min_hold: float, duration: float) -> CampaignError:
+    """The error for a ``min_hold`` that no run of ``duration`` seconds can meet."""
+    return CampaignError(
+        f"campaign.min_hold = {min_hold!r} with campaign.duration = {duration!r}; expected "
+        "min_hold < duration (a run is recovered once it stays in the bands for the last "
+        "min_hold s, so no run could be)"
+    )
 
 
 def check_values(c: Any) -> None:
@@ -114,6 +126,8 @@ def check_together(c: Any) -> None:
             f"({periods:.4g} periods); expected a period that divides the duration into a "
             f"whole number of at least {MIN_STEPS} periods"
         )
+    if c.min_hold != MIN_HOLD and not c.min_hold < T:
+        raise min_hold_error(c.min_hold, c.duration)
     span = f"[0, duration = {c.duration!r}) s"
     for k, t in enumerate(f.onsets):
         if not (math.isfinite(t) and 0.0 <= t < T):
@@ -127,12 +141,22 @@ def check_together(c: Any) -> None:
                     f"faults.factors[{k}] = {value!r}; expected for a {kind} fault "
                     f"{FAULT_KINDS[kind]}"
                 )
-    grid = (f.joints, f.factors, f.onsets)
-    if (f.factors or f.onsets) and not all(grid):
-        empty = ("joints", "factors", "onsets")[[bool(g) for g in grid].index(False)]
+    if not valued and f.factors:  # the factors would be silently ignored
         raise CampaignError(
-            f"faults.{empty} is empty, so the grid faults.joints x faults.factors x "
-            "faults.onsets has no fault; give all three or none"
+            f'faults.factors = {list(f.factors)!r} with faults.kind = "locked": a locked '
+            "joint has no factor (it is held where it is at the onset); remove "
+            "faults.factors (the grid is then faults.joints x faults.onsets)"
+        )
+    if valued:
+        names, grid = ("joints", "factors", "onsets"), (f.joints, f.factors, f.onsets)
+    else:
+        names, grid = ("joints", "onsets"), (f.joints, f.onsets)
+    if (f.factors or f.onsets) and not all(grid):
+        empty = names[[bool(g) for g in grid].index(False)]
+        product = " x ".join(f"faults.{n}" for n in names)
+        raise CampaignError(
+            f"faults.{empty} is empty, so the grid {product} has no fault; "
+            f"give all {len(names)} or none"
         )
     if f.random_count:
         if not f.joints:
@@ -168,7 +192,10 @@ def plan_size(c: Any) -> tuple[int, tuple[int, int, int]]:
     """(scenarios, (robots, controllers, faults)), counted without expanding the plan."""
     f = c.faults
     k = len(f.kinds)
-    faults = int(bool(f.healthy)) + k * len(f.joints) * len(f.factors) * len(f.onsets)
+    valued = sum(kind != "locked" for kind in f.kinds)  # a locked fault has no factor
+    faults = int(bool(f.healthy)) + len(f.joints) * len(f.onsets) * (
+        valued * len(f.factors) + (k - valued)
+    )
     if f.random_count and f.joints:
         faults += k * int(f.random_count)
     nr, nc = len(c.robots), len(c.controllers)

@@ -244,13 +244,21 @@ def reference_table(value: Any, key: str) -> Mapping[str, Any]:
 
 
 def plant_table(value: Any, key: str) -> Mapping[str, Any]:
-    """A robot's ``plant``: ``preset``, ``seed`` (a whole number >= 0, of the sensor noise)
-    and ``payload`` (``link``, ``mass`` > 0 [kg], ``com`` [x, y, z] [m]). Returned unchanged."""
+    """A robot's ``plant``: ``preset``, ``seed`` (a whole number >= 0, of the sensor noise;
+    refused with the ideal preset, which has none) and ``payload`` (``link``, ``mass`` > 0
+    [kg], ``com`` [x, y, z] [m]). Returned unchanged."""
     p = table(value, key, ("preset", "payload", "seed"))
     if "preset" in p:
         text(p["preset"], f"{key}.preset", PLANT_PRESETS)
     if "seed" in p:
         whole(p["seed"], f"{key}.seed")
+        if p.get("preset", "ideal") == "ideal":  # the seed would change nothing
+            raise bad(
+                f"{key}.seed",
+                p["seed"],
+                'no seed with the ideal plant (preset omitted or "ideal"): it has no sensor '
+                'noise to seed; remove it, or choose preset = "franka_like" or "from_urdf"',
+            )
     if "payload" in p:
         where = f"{key}.payload"
         pl = table(p["payload"], where, ("link", "mass", "com"))

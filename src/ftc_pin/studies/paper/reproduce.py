@@ -21,8 +21,10 @@ from ...analysis.metrics import (
     DEFAULT_POSITION_BAND,
     DEFAULT_SPEED_BAND,
 )
+from ...backends.simulated import positive_number
 from ...control.gains import DSMCGains
 from ...exceptions import DivergenceError
+from ...plant.engine import check_substeps
 from ...sim.result import SimulationResult
 from ..runner import run_all
 from .cases import (
@@ -51,7 +53,9 @@ class ReproductionSettings:
         speed_band: |z'| band of the fault-tolerance time [rad/s].
         torque_band: torque band as a fraction of the steady profile's peak.
         smoothing: moving-average width for the torque criterion [s].
-        substeps: plant steps per control period.
+        substeps: plant steps per control period, at most
+            :data:`~ftc_pin.plant.engine.MAX_SUBSTEPS`, and the run within
+            :data:`~ftc_pin.plant.engine.MAX_PLANT_STEPS` (checked at construction).
     """
 
     dt: float = 1e-4
@@ -61,6 +65,12 @@ class ReproductionSettings:
     torque_band: float = 0.1
     smoothing: float = 0.1
     substeps: int = 1
+
+    def __post_init__(self) -> None:
+        # checked before the first case runs: a bad substeps would otherwise hang a worker
+        dt = positive_number("dt", self.dt, "a control period > 0 s")
+        duration = positive_number("duration", self.duration, "a duration > 0 s")
+        check_substeps(self.substeps, max(1, round(duration / dt)))
 
 
 def gain_sets() -> dict[str, DSMCGains]:
@@ -342,8 +352,8 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     sets = gain_sets()
     jobs = [(case, label, g, settings) for label, g in sets.items() for case in PAPER_CASES]
-    half = ReproductionSettings(**{**asdict(settings), "dt": settings.dt / 2})
     if check_dt:
+        half = ReproductionSettings(**{**asdict(settings), "dt": settings.dt / 2})
         jobs += [(case, "documented", sets["documented"], half) for case in PAPER_CASES]
     # longest jobs first keeps both cores busy
     jobs.sort(key=lambda j: j[3].dt)
