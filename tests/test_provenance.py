@@ -113,6 +113,27 @@ def test_code_identity_covers_every_source_file():
     assert out.stdout.strip() == code
 
 
+def test_code_identity_covers_the_dependency_versions(monkeypatch):
+    _, code = code_identity()
+    monkeypatch.setattr(provenance, "_dependency_versions", lambda: "pin==0.0")
+    code_identity.cache_clear()
+    try:
+        assert code_identity()[1] != code
+    finally:
+        monkeypatch.undo()
+        code_identity.cache_clear()
+    assert code_identity()[1] == code
+
+
+def test_tune_refuses_a_seed_numpy_cannot_take(capsys):
+    from ftc_pin.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["tune", "--robots", "two_link", "--seed", "-1"])
+    assert exc.value.code == 2
+    assert "expected a seed in [0, 2**32 - 1]" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------------ campaign rows
 def test_an_edited_row_is_set_apart_and_recomputed(done, tmp_path):
     plan, out, res = _copy(done, tmp_path)

@@ -14,6 +14,7 @@ __all__ = [
     "out_dir",
     "positive_float",
     "positive_int",
+    "seed",
     "why",
 ]
 
@@ -25,6 +26,17 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if n < 1:
         raise argparse.ArgumentTypeError(f"{n}: expected an integer >= 1")
+    return n
+
+
+def seed(text: str) -> int:
+    """A random seed: a whole number in [0, 2**32 - 1] (what numpy and Optuna accept)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= n < 2**32:
+        raise argparse.ArgumentTypeError(f"{n}: expected a seed in [0, 2**32 - 1]")
     return n
 
 

@@ -9,7 +9,8 @@ for the current plan:
   campaign row, its :class:`~ftc_pin.studies.campaign.spec.ScenarioSpec`);
 - ``code_version`` and ``code_digest``: the package version and the SHA-256 of
   every source file of the installed ``ftc_pin`` package (``*.py`` and the
-  bundled URDFs), so that any change to the code makes older records stale;
+  bundled URDFs) and of the versions of Pinocchio, numpy, numba and MuJoCo, so
+  that any change to the code or to those libraries makes older records stale;
 - ``record_digest``: the SHA-256 of the record's own contents, so that an edited
   record is recognised.
 
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 __all__ = [
+    "DEPENDENCIES",
     "PROVENANCE_KEYS",
     "NotCurrent",
     "code_identity",
@@ -68,13 +70,31 @@ def digest(obj: Any) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
+#: the installed distributions whose versions are part of the code's identity (the
+#: dynamics, the arrays, the compiled kernels, the second engine)
+DEPENDENCIES = ("pin", "numpy", "numba", "mujoco")
+
+
+def _dependency_versions() -> str:
+    from importlib import metadata
+
+    out = []
+    for name in DEPENDENCIES:
+        try:
+            out.append(f"{name}=={metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            out.append(f"{name} absent")
+    return ", ".join(out)
+
+
 @lru_cache(maxsize=1)
 def code_identity() -> tuple[str, str]:
-    """``(version, digest)`` of the ``ftc_pin`` package in use (computed once per process)."""
+    """``(version, digest)`` of the code in use: the SHA-256 covers every source file of
+    the ``ftc_pin`` package and the versions of :data:`DEPENDENCIES` (once per process)."""
     from .. import __version__
 
     root = Path(__file__).resolve().parent.parent
-    h = hashlib.sha256()
+    h = hashlib.sha256(_dependency_versions().encode() + b"\0")
     for p in sorted(list(root.rglob("*.py")) + list(root.rglob("*.urdf"))):
         if "__pycache__" in p.parts:
             continue
@@ -127,7 +147,9 @@ def why_not_current(record: Mapping[str, Any], plan_digest: str) -> NotCurrent |
                 "stale", f"it was computed by ftc_pin {record['code_version']}, not {version}"
             )
         return NotCurrent(
-            "stale", f"it was computed by other code (ftc_pin {version} with another source digest)"
+            "stale",
+            f"it was computed by other code (ftc_pin {version} with another source or "
+            "dependency digest)",
         )
     return None
 

@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from ...argtypes import out_dir, positive_int
+from ...argtypes import out_dir, positive_int, seed
 from ...exceptions import FtcPinError
 from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
@@ -75,7 +75,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         default=16,
         help=f"tuning budget per controller, at most {MAX_TRIALS} (default: 16)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the optimiser")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the optimiser (0 to 2**32 - 1)")
 
 
 def _tune(args: argparse.Namespace) -> int:
