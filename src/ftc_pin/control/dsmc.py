@@ -22,6 +22,7 @@ import pinocchio as pin
 from .. import _jit
 from ..exceptions import DimensionError, FtcPinError, GainError, NonFiniteError
 from ..robot.model import Robot
+from ..robot.terms import friction as joint_friction
 from .base import Controller
 from .dsmc_options import DeadZoneNorm, DSMCOptions, Law
 from .gains import DSMCGains
@@ -362,7 +363,11 @@ class AdaptiveDSMC(Controller):
             H = pin.crba(model, data, qp)
             C = pin.computeCoriolisMatrix(model, data, qp, v)
             G = pin.computeGeneralizedGravity(model, data, qp)
-            F = self.robot.friction(v) if self._friction else self._zeros
+            if self._friction:
+                F = np.empty(self._n)
+                joint_friction(v, self.robot.damping, self.robot.coulomb_friction, F)
+            else:
+                F = self._zeros
             minv = pin.computeMinverse(model, data, qp) if self._auto_layer else self._eye
         else:
             H, C, G = terms.H, terms.C, terms.G

@@ -51,6 +51,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from .._jit import jit
 from ..exceptions import GainError
 from ..plant.actuators import ActuatorChain, Actuators, whole_periods
 from ..plant.sensors import Sensors
@@ -229,6 +230,8 @@ class MomentumObserver:
         self._data = self._model.createData()
         self._kdt = self.gain * dt
         self._den = 1.0 + self._kdt
+        self._friction = bool(robot.has_friction)
+        self._plain = self._match_tau.identity and self._match_n.identity
         self.reset()
 
     def __repr__(self) -> str:
@@ -327,7 +330,31 @@ class MomentumObserver:
             q = self.robot.check_vector("q", q)
             v = self.robot.check_vector("v", v)
             tau_cmd = self.robot.check_vector("tau_cmd", tau_cmd)
-        p, nterm = self.momentum_terms(q, v, terms)
+        if self._plain:  # the compiled recursion: no measurement to match
+            if terms is None:
+                qp = self.robot.configuration(q)
+                H = pin.crba(self._model, self._data, qp)
+                C = pin.computeCoriolisMatrix(self._model, self._data, qp, v)
+                G = pin.computeGeneralizedGravity(self._model, self._data, qp)
+                F = self.robot.friction(v) if self._friction else G
+            else:
+                H, C, G = terms.H, terms.C, terms.G
+                F = terms.F if self._friction else G
+            p = H @ v
+            nterm, r, tf = np.empty_like(p), np.empty_like(p), np.empty_like(p)
+            observer_step(
+                p, C.T @ v, G, F, self._friction, self._p, self._nterm, self._tau, self._r,
+                self._tf, self.gain, self._kdt, self._den, self.dt, self._k > 0, nterm, r, tf,
+            )  # fmt: skip
+            self._r, self._tf = r, tf
+        else:
+            self._update_matched(*self.momentum_terms(q, v, terms))
+        self._tau = tau_cmd.copy() if self._chain is None else self._chain.step(tau_cmd, None)
+        self._k += 1
+        return self._r.copy()
+
+    def _update_matched(self, p: np.ndarray, nterm: np.ndarray) -> None:
+        """The recursion through the measurement's lag (:class:`SensorMatch`)."""
         if self._k > 0:
             dt = self.dt
             tau_in = self._match_tau.update(self._tau)
@@ -337,9 +364,6 @@ class MomentumObserver:
             self._tf = (self._tf + self._kdt * tau_in) / self._den
         self._p = p
         self._nterm = nterm
-        self._tau = tau_cmd.copy() if self._chain is None else self._chain.step(tau_cmd, None)
-        self._k += 1
-        return self._r.copy()
 
     def run(self, q: np.ndarray, v: np.ndarray, tau_cmd: np.ndarray) -> dict[str, np.ndarray]:
         """Replay whole signals (one row per sample) from a reset; the observer ends at the last.
@@ -364,3 +388,30 @@ class MomentumObserver:
             out["filtered_torque"][k] = self._tf
             out["torque"][k] = self._tau
         return out
+
+
+@jit
+def observer_step(p, ctv, G, F, friction, p_prev, n_prev, tau_in, r_prev, tf_prev, gain, kdt, den,
+                  dt, started, nterm, r, tf):  # fmt: skip
+    """One sample of the recursion (module docstring), with no measurement to match.
+
+    nterm = C^T v - G - F; from the second sample on, with n_in = (n_prev + nterm) / 2,
+    r = (r_prev + K_O (p - p_prev - (tau_in + n_in) dt)) / (1 + K_O dt) and
+    tf = (tf_prev + K_O dt tau_in) / (1 + K_O dt); before it, r and tf stay.
+    The operations are those of the matched path's numpy expressions, in their order.
+    """
+    for i in range(p.shape[0]):
+        x = ctv[i] - G[i]
+        if friction:
+            x = x - F[i]
+        nterm[i] = x
+        if started:
+            n_in = 0.5 * (n_prev[i] + x)
+            inc = p[i] - p_prev[i] - (tau_in[i] + n_in) * dt
+            r[i] = (r_prev[i] + gain[i] * inc) / den[i]
+            tf[i] = (tf_prev[i] + kdt[i] * tau_in[i]) / den[i]
+        else:
+            r[i] = r_prev[i]
+            tf[i] = tf_prev[i]
+        p_prev[i] = p[i]
+        n_prev[i] = x

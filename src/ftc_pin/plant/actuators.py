@@ -213,6 +213,8 @@ class ActuatorChain:
         self.saturated = np.zeros(n, dtype=bool)
         #: joints the rate limit changed in the last period
         self.rate_limited = np.zeros(n, dtype=bool)
+        # each stage with what step() does with it: 0 run, 1 hold, 2 saturation, 3 rate limit
+        self._plan = tuple((st, _role(st)) for st in self.stages)
 
     def step(self, tau_cmd: np.ndarray, hold: np.ndarray | None) -> np.ndarray:
         """The drive output for this period [N m], before the actuator faults (a new array).
@@ -225,15 +227,23 @@ class ActuatorChain:
         joints the saturation and the rate limit changed this period.
         """
         u = tau_cmd
-        for st in self.stages:
-            if isinstance(st, CommandHold):
+        for st, what in self._plan:
+            if what == 1:
                 u = st.apply(u, hold)
                 continue
             u = st.step(0.0, u)
-            if isinstance(st, Saturation):
+            if what == 2:
                 self.saturated = st.flags["saturated"]
-            elif isinstance(st, RateLimit):
+            elif what == 3:
                 self.rate_limited = st.flags["rate_limited"]
         # a copy: the caller applies the actuator faults in place, which must not reach
         # the stages' own state (the delay line, the rate limiter, the lag)
         return u.copy()
+
+
+def _role(stage: ActuationStage) -> int:
+    """What :meth:`ActuatorChain.step` does with ``stage``: 0 run, 1 hold, 2 saturation, 3 rate."""
+    for role, kind in ((1, CommandHold), (2, Saturation), (3, RateLimit)):
+        if isinstance(stage, kind):
+            return role
+    return 0

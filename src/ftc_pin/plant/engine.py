@@ -17,10 +17,18 @@ from abc import ABC, abstractmethod
 import numpy as np
 import pinocchio as pin
 
-from ..disturbances import Disturbance
+from ..disturbances import Disturbance, SinusoidalVelocityDisturbance
 from ..exceptions import GainError
 from ..robot.model import Robot
-from .integrators import INTEGRATORS, Integrator, Stepper
+from .integrators import (
+    INTEGRATORS,
+    Integrator,
+    Stepper,
+    _combine,
+    _euler,
+    joint_input,
+    stage_input,
+)
 
 __all__ = [
     "ENGINES",
@@ -132,6 +140,16 @@ class PinocchioEngine(Engine):
         self._stepper = Stepper(integrator, robot.nv)
         self._model = robot.model
         self._data = robot.model.createData()
+        # the fused path: no continuous joint, and no disturbance or the paper's A sin(v)
+        dist = disturbance
+        self._fused = not robot._continuous and (
+            dist is None or type(dist) is SinusoidalVelocityDisturbance
+        )
+        self._amp = -1.0 if dist is None else float(getattr(dist, "amplitude", -1.0))
+        self._friction = bool(robot.has_friction)
+        self._damping = np.ascontiguousarray(robot.damping, dtype=float)
+        self._coulomb = np.ascontiguousarray(robot.coulomb_friction, dtype=float)
+        self._buf = [np.empty(robot.nv) for _ in range(7)]
 
     def check_step(self, q: np.ndarray, dt: float) -> None:
         """Refuse a plant step at which explicit integration of the friction is unstable.
@@ -163,6 +181,8 @@ class PinocchioEngine(Engine):
             )
 
     def advance(self, t, q, v, tau, dt, lock):
+        if lock is None and self._fused:
+            return self._advance_fused(q, v, tau, dt)
         model, data = self._model, self._data
         config = self.robot.configuration
         friction = self.robot.friction if self.robot.has_friction else None
@@ -183,6 +203,36 @@ class PinocchioEngine(Engine):
         for _ in range(self.substeps):
             q, v = self._stepper.step(accel, ts, q, v, h)
             ts += h
+        return q, v
+
+    def _advance_fused(self, q, v, tau, dt):
+        """:meth:`advance` without locks, for a disturbance-free or A sin(v) plant.
+
+        The same operations in the same order as the general path (tests hold them
+        equal bit for bit), in four kernel calls and four ABA calls per RK4 step.
+        """
+        model, data = self._model, self._data
+        amp, d, c, fr = self._amp, self._damping, self._coulomb, self._friction
+        u, q2, v2, q3, v3, q4, v4 = self._buf
+        aba = pin.aba
+        h = dt / self.substeps
+        for _ in range(self.substeps):
+            q_out = np.empty_like(q)
+            v_out = np.empty_like(v)
+            joint_input(tau, v, amp, d, c, fr, u)
+            a1 = aba(model, data, q, v, u)
+            if self.integrator != "rk4":
+                _euler(q, v, a1, h, q_out, v_out)
+            else:
+                h2 = 0.5 * h
+                stage_input(q, v, v, a1, h2, q2, v2, tau, amp, d, c, fr, u)
+                a2 = aba(model, data, q2, v2, u)
+                stage_input(q, v, v2, a2, h2, q3, v3, tau, amp, d, c, fr, u)
+                a3 = aba(model, data, q3, v3, u)
+                stage_input(q, v, v3, a3, h, q4, v4, tau, amp, d, c, fr, u)
+                a4 = aba(model, data, q4, v4, u)
+                _combine(q, v, v2, v3, v4, a1, a2, a3, a4, h / 6.0, q_out, v_out)
+            q, v = q_out, v_out
         return q, v
 
 

@@ -4,6 +4,13 @@ The torque is held over the period (zero-order hold); ``accel(t, q, v)`` gives
 the plant's accelerations. The stage arithmetic is one scalar-loop kernel,
 compiled by numba where it is installed and plain Python otherwise
 (:mod:`ftc_pin._jit`), so there is one implementation whichever runs.
+
+:func:`joint_input` and :func:`stage_input` are the plant engine's fused path
+(:class:`~ftc_pin.plant.engine.PinocchioEngine`): the torque that enters ABA,
+tau + A sin(v) - (d v + c sgn v), computed in the same kernel as the RK4 stage
+that needs it, with the same operations in the same order as the general path
+(a disturbance object and :meth:`~ftc_pin.Robot.friction`), so that both give
+the same bits.
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ import numpy as np
 
 from .._jit import jit
 
-__all__ = ["INTEGRATORS", "Integrator", "Stepper"]
+__all__ = ["INTEGRATORS", "Integrator", "Stepper", "joint_input", "stage_input"]
 
 Integrator = Literal["rk4", "semi_implicit_euler"]
 #: the integrators :func:`ftc_pin.simulate` accepts
@@ -30,6 +37,40 @@ def _stage(q, v, vk, ak, c, q_out, v_out):
     for i in range(q.shape[0]):
         q_out[i] = q[i] + c * vk[i]
         v_out[i] = v[i] + c * ak[i]
+
+
+@jit
+def joint_input(tau, v, amp, damping, coulomb, friction, u):
+    """u = tau + amp sin(v) (amp >= 0; amp < 0: no disturbance) - (damping v + coulomb sgn v).
+
+    ``friction`` False leaves the friction out. The order of the operations is the
+    general path's: ``(tau + amp * sin(v)) - (damping * v + coulomb * sign(v))``.
+    """
+    for i in range(v.shape[0]):
+        x = tau[i]
+        if amp >= 0.0:
+            x = x + amp * np.sin(v[i])
+        if friction:
+            vi = v[i]
+            sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
+            x = x - (damping[i] * vi + coulomb[i] * sgn)
+        u[i] = x
+
+
+@jit
+def stage_input(q, v, vk, ak, c, q_out, v_out, tau, amp, damping, coulomb, friction, u):
+    """One RK4 stage (:func:`_stage`) and the joint input at its velocity (:func:`joint_input`)."""
+    for i in range(q.shape[0]):
+        q_out[i] = q[i] + c * vk[i]
+        vi = v[i] + c * ak[i]
+        v_out[i] = vi
+        x = tau[i]
+        if amp >= 0.0:
+            x = x + amp * np.sin(vi)
+        if friction:
+            sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
+            x = x - (damping[i] * vi + coulomb[i] * sgn)
+        u[i] = x
 
 
 @jit

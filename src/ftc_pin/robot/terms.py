@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from .._jit import jit
 from .model import Robot
 
 __all__ = ["DynamicsTerms", "Terms"]
@@ -49,6 +50,8 @@ class DynamicsTerms:
         self._data = robot.model.createData()
         self._plain = not robot._continuous
         self._friction = robot.has_friction
+        self._damping = np.ascontiguousarray(robot.damping, dtype=float)
+        self._coulomb = np.ascontiguousarray(robot.coulomb_friction, dtype=float)
 
     def __call__(self, q: np.ndarray, v: np.ndarray, minv: bool = False) -> Terms:
         """The terms at (q, v); ``minv`` adds H^-1. The arrays are new each call."""
@@ -57,7 +60,11 @@ class DynamicsTerms:
         H = _crba(model, data, qp)
         C = _coriolis(model, data, qp, v)
         G = _gravity(model, data, qp)
-        F = self.robot.friction(v) if self._friction else 0.0
+        if self._friction:
+            F = np.empty_like(v)
+            friction(v, self._damping, self._coulomb, F)
+        else:
+            F = 0.0
         Mi = _minv(model, data, qp) if minv else None
         # tuple.__new__: the same Terms, without NamedTuple's argument handling (hot loop)
         return _new(Terms, (q, v, H, C, G, F, Mi))
@@ -68,3 +75,12 @@ _crba = pin.crba
 _coriolis = pin.computeCoriolisMatrix
 _gravity = pin.computeGeneralizedGravity
 _minv = pin.computeMinverse
+
+
+@jit
+def friction(v, damping, coulomb, out):
+    """out = damping v + coulomb sgn(v): :meth:`~ftc_pin.Robot.friction`, same operations."""
+    for i in range(v.shape[0]):
+        vi = v[i]
+        sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
+        out[i] = damping[i] * vi + coulomb[i] * sgn

@@ -16,7 +16,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ActuationStage", "MeasurementStage"]
+__all__ = ["ActuationStage", "MeasurementStage", "per_joint"]
+
+
+def per_joint(values: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """``values`` as a contiguous float array of ``like``'s shape (one value broadcast).
+
+    The compiled stage kernels index one value per joint without bounds checks;
+    a stage fits its parameters once, at the first period, with this.
+    """
+    if values.shape == like.shape:
+        return values
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(values, dtype=float), like.shape))
 
 
 class ActuationStage:

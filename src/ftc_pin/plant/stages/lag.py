@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import ActuationStage
+from ..._jit import jit
+from .base import ActuationStage, per_joint
 
-__all__ = ["Lag"]
+__all__ = ["Lag", "lag"]
 
 
 class Lag(ActuationStage):
@@ -22,6 +23,15 @@ class Lag(ActuationStage):
 
     def step(self, t: float, u: np.ndarray) -> np.ndarray:
         prev = u if self._prev is None else self._prev
-        u = prev + self.alpha * (u - prev)
-        self._prev = u
-        return u
+        out = np.empty_like(u)
+        self.alpha = alpha = per_joint(self.alpha, u)
+        lag(u, prev, alpha, out)
+        self._prev = out
+        return out
+
+
+@jit
+def lag(u, prev, alpha, out):
+    """out = prev + alpha (u - prev)."""
+    for i in range(u.shape[0]):
+        out[i] = prev[i] + alpha[i] * (u[i] - prev[i])

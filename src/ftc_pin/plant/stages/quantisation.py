@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import MeasurementStage
+from ..._jit import jit
+from .base import MeasurementStage, per_joint
 
-__all__ = ["Quantisation"]
+__all__ = ["Quantisation", "quantise"]
 
 
 class Quantisation(MeasurementStage):
@@ -16,6 +17,15 @@ class Quantisation(MeasurementStage):
         self.res = np.asarray(resolution, dtype=float)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        res = self.res
-        q = np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
-        return q, v
+        out = np.empty_like(q)
+        self.res = res = per_joint(self.res, q)
+        quantise(q, res, out)
+        return out, v
+
+
+@jit
+def quantise(q, res, out):
+    """out = round(q / res) res (half to even) where res > 0, else q."""
+    for i in range(q.shape[0]):
+        r = res[i]
+        out[i] = np.rint(q[i] / r) * r if r > 0.0 else q[i]

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import ActuationStage
+from ..._jit import jit
+from .base import ActuationStage, per_joint
 
-__all__ = ["RateLimit"]
+__all__ = ["RateLimit", "rate_limit"]
 
 
 class RateLimit(ActuationStage):
@@ -25,8 +26,28 @@ class RateLimit(ActuationStage):
 
     def step(self, t: float, u: np.ndarray) -> np.ndarray:
         prev = u if self._prev is None else self._prev
-        lo, hi = prev - self.rate, prev + self.rate
-        self.flags = {"rate_limited": (u < lo) | (u > hi)}
-        u = np.clip(u, lo, hi)
-        self._prev = u
-        return u
+        out = np.empty_like(u)
+        flag = np.empty(u.shape, dtype=bool)
+        self.rate = rate = per_joint(self.rate, u)
+        rate_limit(u, prev, rate, out, flag)
+        self.flags = {"rate_limited": flag}
+        self._prev = out
+        return out
+
+
+@jit
+def rate_limit(u, prev, rate, out, flag):
+    """out = clip(u, prev - rate, prev + rate); flag: the joints it changed (NaN passes)."""
+    for i in range(u.shape[0]):
+        lo = prev[i] - rate[i]
+        hi = prev[i] + rate[i]
+        x = u[i]
+        if x < lo:
+            out[i] = lo
+            flag[i] = True
+        elif x > hi:
+            out[i] = hi
+            flag[i] = True
+        else:
+            out[i] = x
+            flag[i] = False

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import ActuationStage
+from ..._jit import jit
+from .base import ActuationStage, per_joint
 
-__all__ = ["Saturation"]
+__all__ = ["Saturation", "saturate"]
 
 
 class Saturation(ActuationStage):
@@ -23,8 +24,31 @@ class Saturation(ActuationStage):
         self.flags = {"saturated": np.zeros(self.limit.shape, dtype=bool)}
 
     def step(self, t: float, u: np.ndarray) -> np.ndarray:
-        over = np.abs(u) > self.limit
+        over = np.empty(u.shape, dtype=bool)
+        out = np.empty_like(u)
+        self.limit = limit = per_joint(self.limit, u)
+        if saturate(u, limit, out, over):
+            u = out
         self.flags = {"saturated": over}
-        if over.any():
-            u = np.clip(u, -self.limit, self.limit)
         return u
+
+
+@jit
+def saturate(u, limit, out, over):
+    """out = clip(u, -limit, limit); over: |u| > limit; returns whether any joint is over."""
+    found = False
+    for i in range(u.shape[0]):
+        x = u[i]
+        lim = limit[i]
+        if x > lim:
+            out[i] = lim
+            over[i] = True
+            found = True
+        elif x < -lim:
+            out[i] = -lim
+            over[i] = True
+            found = True
+        else:
+            out[i] = x
+            over[i] = False
+    return found

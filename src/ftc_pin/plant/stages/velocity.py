@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._jit import jit
 from .base import MeasurementStage
 
-__all__ = ["FiniteDifferenceVelocity"]
+__all__ = ["FiniteDifferenceVelocity", "difference"]
 
 
 class FiniteDifferenceVelocity(MeasurementStage):
@@ -28,8 +29,16 @@ class FiniteDifferenceVelocity(MeasurementStage):
         if self._prev_q is None:
             vm = v.copy()  # the first period has no difference: start from the truth
         else:
-            d = (q - self._prev_q) / self.dt
-            vm = self._filt + self.alpha * (d - self._filt)  # type: ignore[operator]
+            vm = np.empty_like(v)
+            difference(q, self._prev_q, self._filt, self.dt, self.alpha, vm)
         self._prev_q = q.copy()
         self._filt = vm.copy()
         return q, vm
+
+
+@jit
+def difference(q, prev_q, filt, dt, alpha, out):
+    """out = filt + alpha ((q - prev_q) / dt - filt)."""
+    for i in range(q.shape[0]):
+        d = (q[i] - prev_q[i]) / dt
+        out[i] = filt[i] + alpha * (d - filt[i])

@@ -1,0 +1,219 @@
+"""The fast path gives the same bits as the reference path, kernel by kernel and run by run.
+
+The plant's stages, the engine's fused RK4, the friction and the observer's recursion are
+scalar-loop kernels (:mod:`ftc_pin._jit`): numba compiles them, and the same source runs
+as plain Python without it. Each is also held to the numpy expression it replaced (the
+reference path that stays in the code: the engine's general path, the observer's matched
+path, one noise draw per period), with no tolerance: the same IEEE operations in the same
+order give the same bits, NaN, infinities and signed zeros included.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from ftc_pin import SinusoidalVelocityDisturbance
+from ftc_pin._jit import python_function
+from ftc_pin.diagnosis.observer import MomentumObserver
+from ftc_pin.plant import PlantChange, franka_like, make_plant
+from ftc_pin.plant.engine import PinocchioEngine
+from ftc_pin.plant.integrators import joint_input, stage_input
+from ftc_pin.plant.stages import Lag, Quantisation, RateLimit, Saturation, SensorNoise
+from ftc_pin.plant.stages.lag import lag
+from ftc_pin.plant.stages.noise import add_noise
+from ftc_pin.plant.stages.quantisation import quantise
+from ftc_pin.plant.stages.rate_limit import rate_limit
+from ftc_pin.plant.stages.saturation import saturate
+from ftc_pin.plant.stages.velocity import difference
+from ftc_pin.robot.terms import DynamicsTerms, friction
+
+#: values where a kernel and numpy could part: signed zeros, NaN, infinities, ties
+SPECIAL = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1.5, -2.5, 0.5, 1e-300])
+
+
+def vectors(rng, n=9):
+    x = rng.normal(0.0, 3.0, n)
+    x[: len(SPECIAL)] = SPECIAL[:n]
+    return x
+
+
+def same(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("seed", range(5))
+@np.errstate(all="ignore")
+def test_stage_kernels_equal_their_numpy_expressions(seed):
+    rng = np.random.default_rng(seed)
+    u, prev = vectors(rng), rng.normal(0.0, 3.0, 9)
+    rate, alpha = np.abs(rng.normal(0.0, 1.0, 9)), rng.uniform(0.0, 1.0, 9)
+    limit = np.abs(rng.normal(0.0, 2.0, 9))
+    for kernel in (rate_limit, python_function(rate_limit)):
+        out, flag = np.empty(9), np.empty(9, dtype=bool)
+        kernel(u, prev, rate, out, flag)
+        lo, hi = prev - rate, prev + rate
+        assert same(out, np.clip(u, lo, hi)) and same(flag, (u < lo) | (u > hi))
+    for kernel in (lag, python_function(lag)):
+        out = np.empty(9)
+        kernel(u, prev, alpha, out)
+        assert same(out, prev + alpha * (u - prev))
+    for kernel in (saturate, python_function(saturate)):
+        out, over = np.empty(9), np.empty(9, dtype=bool)
+        found = kernel(u, limit, out, over)
+        assert same(over, np.abs(u) > limit) and found == bool(over.any())
+        assert same(out, np.clip(u, -limit, limit))
+    res = np.where(rng.uniform(size=9) > 0.3, 2 * np.pi / 2**19, 0.0)
+    q = rng.normal(0.0, 2.0, 9)
+    q[0] = 2.5 * res[0] if res[0] else q[0]  # a tie: half to even
+    for kernel in (quantise, python_function(quantise)):
+        out = np.empty(9)
+        kernel(q, res, out)
+        assert same(out, np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q))
+    filt, dt, a = rng.normal(size=9), 1e-3, 0.47
+    for kernel in (difference, python_function(difference)):
+        out = np.empty(9)
+        kernel(q, prev, filt, dt, a, out)
+        assert same(out, filt + a * ((q - prev) / dt - filt))
+    z, sigma = rng.normal(size=9), np.abs(rng.normal(size=9))
+    for kernel in (add_noise, python_function(add_noise)):
+        out = np.empty(9)
+        kernel(q, z, sigma, out)
+        assert same(out, q + z * sigma)
+
+
+@pytest.mark.parametrize("seed", range(5))
+@np.errstate(all="ignore")  # sin(inf) is NaN in both paths
+def test_friction_and_joint_input_equal_the_general_path(seed):
+    rng = np.random.default_rng(seed)
+    v, tau = vectors(rng), rng.normal(size=9)
+    d, c = np.abs(rng.normal(size=9)), np.abs(rng.normal(size=9))
+    F = d * v + c * np.sign(v)
+    for kernel in (friction, python_function(friction)):
+        out = np.empty(9)
+        kernel(v, d, c, out)
+        assert same(out, F)
+    for amp in (-1.0, 0.0, 0.2):
+        for fr in (False, True):
+            u = tau + amp * np.sin(v) if amp >= 0 else tau.copy()
+            if fr:
+                u = u - F
+            for kernel in (joint_input, python_function(joint_input)):
+                out = np.empty(9)
+                kernel(tau, v, amp, d, c, fr, out)
+                assert same(out, u)
+            q, vk, ak = rng.normal(size=9), rng.normal(size=9), rng.normal(size=9)
+            for kernel in (stage_input, python_function(stage_input)):
+                qo, vo, out = np.empty(9), np.empty(9), np.empty(9)
+                kernel(q, v, vk, ak, 0.3, qo, vo, tau, amp, d, c, fr, out)
+                v_stage = v + 0.3 * ak
+                ref = tau + amp * np.sin(v_stage) if amp >= 0 else tau.copy()
+                if fr:
+                    ref = ref - (d * v_stage + c * np.sign(v_stage))
+                assert same(qo, q + 0.3 * vk) and same(vo, v_stage) and same(out, ref)
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+@pytest.mark.parametrize("disturbance", [None, SinusoidalVelocityDisturbance(0.3)])
+def test_fused_engine_equals_the_general_path(panda, integrator, disturbance):
+    rng = np.random.default_rng(7)
+    plant = make_plant(panda, PlantChange(damping=0.5, coulomb=0.2))  # friction on every joint
+    for robot in (panda, plant):
+        fused = PinocchioEngine(robot, disturbance, substeps=3, integrator=integrator)
+        general = PinocchioEngine(robot, disturbance, substeps=3, integrator=integrator)
+        general._fused = False
+        assert fused._fused
+        for _ in range(20):
+            q, v, tau = rng.normal(size=7), rng.normal(size=7), rng.normal(0, 5, 7)
+            v[0] = 0.0
+            a = fused.advance(0.1, q, v, tau, 1e-3, None)
+            b = general.advance(0.1, q, v, tau, 1e-3, None)
+            assert same(a[0], b[0]) and same(a[1], b[1])
+
+
+def test_observer_kernel_equals_the_matched_path(panda):
+    rng = np.random.default_rng(3)
+    drive = franka_like().actuators
+    fast = MomentumObserver(panda, 1e-3, 40.0, drive=drive)
+    slow = MomentumObserver(panda, 1e-3, 40.0, drive=drive)
+    slow._plain = False
+    assert fast._plain
+    terms = DynamicsTerms(panda)
+    for k in range(50):
+        q, v, tau = rng.normal(size=7), rng.normal(size=7), rng.normal(0, 5, 7)
+        shared = terms(q, v) if k % 2 else None
+        assert same(fast.update(q, v, tau, terms=shared), slow.update(q, v, tau, terms=shared))
+        assert same(fast.filtered_torque, slow.filtered_torque)
+
+
+def test_noise_drawn_in_blocks_is_one_draw_per_period():
+    qn, vn = np.full(7, 2e-5), np.full(7, 1e-3)
+    st = SensorNoise(qn, vn, seed=11)
+    rng = np.random.default_rng(11)
+    q, v = np.linspace(-1, 1, 7), np.linspace(2, 3, 7)
+    for _ in range(600):  # more than two blocks
+        qa, va = st.step(0.0, q, v)
+        assert same(qa, q + rng.normal(0.0, 1.0, 7) * qn)
+        assert same(va, v + rng.normal(0.0, 1.0, 7) * vn)
+
+
+def test_stages_take_one_value_for_every_joint():
+    u = np.array([5.0, -5.0, 0.1])
+    assert same(RateLimit(np.array(1.0)).step(0.0, u), u)  # the first period passes
+    assert same(Saturation(np.array(2.0)).step(0.0, u), np.array([2.0, -2.0, 0.1]))
+    assert same(Lag(np.array(0.5)).step(0.0, u), u)
+    assert same(Quantisation(np.array(0.3)).step(0.0, u, u)[0], np.round(u / 0.3) * 0.3)
+
+
+RUN = textwrap.dedent(
+    """
+    import hashlib, json
+    from ftc_pin import AdaptiveDSMC, LossOfEffectiveness, Step, load_robot, simulate
+    from ftc_pin import SinusoidalVelocityDisturbance, _jit
+    from ftc_pin.active import ObserverCompensated
+    from ftc_pin.plant import PlantChange, franka_like, make_plant, payload_at
+    from ftc_pin.references import MinimumJerkPath
+    from ftc_pin.studies.panda import PANDA_WAYPOINTS
+
+    panda = load_robot("panda")
+    pre = franka_like(seed=4)
+    ref = MinimumJerkPath(PANDA_WAYPOINTS, 0.4)
+    q0, v0, _ = ref.evaluate(0.0)
+    ctrl = ObserverCompensated(
+        AdaptiveDSMC.for_robot(panda, pre.dt, law="per_joint"), 30.0, drive=pre.actuators
+    )
+    res = simulate(
+        panda, ctrl, ref, duration=0.12, dt=pre.dt, q0=q0, v0=v0,
+        plant=payload_at(panda, "panda_link7", 1.5), actuators=pre.actuators,
+        sensors=pre.sensors, disturbance=SinusoidalVelocityDisturbance(0.2),
+        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(0.05), factor=0.6)],
+        progress=False,
+    )
+    h = hashlib.sha256()
+    for name in ("q", "v", "q_meas", "v_meas", "tau_cmd", "tau_applied", "saturated"):
+        h.update(getattr(res, name).tobytes())
+    print(json.dumps({"backend": _jit.BACKEND, "digest": h.hexdigest()}))
+    """
+)
+
+
+def test_a_realistic_run_is_the_same_with_and_without_numba(compiled):
+    """The whole realistic loop (law, observer, drive and sensor stages, fused RK4)."""
+    out = {}
+    for disable in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
+        done = subprocess.run(
+            [sys.executable, "-c", RUN], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert done.returncode == 0, done.stderr
+        got = json.loads(done.stdout.strip().splitlines()[-1])
+        out[got["backend"]] = got["digest"]
+    assert set(out) == {"numba", "python"}
+    assert out["numba"] == out["python"]
