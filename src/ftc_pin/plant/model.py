@@ -33,9 +33,9 @@ import os
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 from lxml import etree
 
 from ..exceptions import ArgumentError, JointNotFoundError, UrdfError
@@ -44,6 +44,9 @@ from ..robot.meshes import MeshResolver
 from ..robot.model import Robot
 from .change import POINT_MASS_INERTIA, Payload, PlantChange, _Vec3
 from .errors import LinkNotFoundError
+
+if TYPE_CHECKING:  # yourdfpy (with trimesh and scipy) is imported when a plant is made
+    import yourdfpy
 
 __all__ = [
     "POINT_MASS_INERTIA",
@@ -59,6 +62,8 @@ __all__ = [
 
 def _read_urdf(robot: Robot) -> yourdfpy.URDF:
     """``robot.urdf_path`` parsed by yourdfpy; meshes are written back as absolute files."""
+    import yourdfpy
+
     found = getattr(robot, "_mesh_paths", None)
     resolver = MeshResolver(robot.urdf_path, robot.package_dirs)
 
@@ -121,6 +126,8 @@ def _translation(xyz) -> np.ndarray:
 
 
 def _apply_change(urdf: yourdfpy.URDF, robot: Robot, change: PlantChange) -> None:
+    import yourdfpy
+
     links = urdf.robot.links
     _check_link_names(change, links, robot)
     rng = np.random.default_rng(change.seed) if change.seed is not None else None

@@ -23,6 +23,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
@@ -31,8 +32,17 @@ from typing import Any, TypeVar
 from tqdm.auto import tqdm
 
 from ..exceptions import ArgumentError, FtcPinError
+from .dask_client import connect as _connect
 
-__all__ = ["PROGRESS_EVERY", "Interrupted", "Progress", "check_workers", "run_all"]
+__all__ = [
+    "PROGRESS_EVERY",
+    "Interrupted",
+    "Progress",
+    "Runner",
+    "check_costs",
+    "check_workers",
+    "run_all",
+]
 
 log = logging.getLogger("ftc_pin")
 
@@ -146,9 +156,14 @@ class _SignalGuard:
     clean-up is not cut short. ``signum`` is the first signal received, if any.
     """
 
-    def __enter__(self) -> _SignalGuard:
+    def __init__(self) -> None:
         self._old: dict[int, Any] = {}
         self.signum: int | None = None
+        self.shielded = False
+
+    def __enter__(self) -> _SignalGuard:
+        self._old = {}
+        self.signum = None
         self.shielded = False
         try:
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -193,70 +208,191 @@ def _worker_init(parent: int) -> None:  # pragma: no cover - runs in the workers
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 
-def run_all(
-    fn: Callable[[T], Any],
-    items: Sequence[T],
-    *,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    scheduler_timeout: float = 10.0,
-    desc: str = "runs",
-    progress: bool | None = None,
-) -> Iterator[tuple[int, Any]]:
-    """Yield ``(i, fn(items[i]))`` for every item, in the order they finish.
+def check_costs(cost: Sequence[float] | Callable[[Any], float] | None, items: Sequence) -> list:
+    """The order to submit ``items`` in: the largest ``cost`` first (the given order if None).
+
+    Longest runs first (LPT) keep every worker busy to the end: the last minutes of a
+    study are not spent on one core while the others wait.
+    """
+    if cost is None:
+        return list(range(len(items)))
+    values = [cost(x) for x in items] if callable(cost) else list(cost)
+    if len(values) != len(items):
+        raise ArgumentError("cost", f"{len(values)} values", f"one cost per item ({len(items)})")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ArgumentError("cost", v, "finite numbers (an estimate of each run's time)")
+    return sorted(range(len(items)), key=lambda i: -values[i])
+
+
+class Runner:
+    """One pool for many batches of independent runs: local processes, Dask, or this process.
+
+    The pool is started at the first batch that needs it and kept until the ``with``
+    block ends, so that a study made of many batches (a tuning's rounds of trials)
+    pays for the workers' start once. SIGINT and SIGTERM raise :class:`Interrupted`
+    in the block (module docstring); on any exception the workers are ended.
 
     Args:
-        fn: a picklable (module-level) function.
-        items: picklable arguments, one run each.
         workers: local processes (``None``: all cores; 1 runs in this process).
         scheduler: a Dask scheduler address (``tcp://host:8786``) instead of local processes.
         scheduler_timeout: seconds to wait for the scheduler before giving up.
-        desc: the label of the progress output.
-        progress: ``None``: a bar on a terminal, log lines otherwise; ``False``: silent.
 
     Raises:
-        Interrupted: SIGINT or SIGTERM; the results yielded so far stand.
-        FtcPinError: the scheduler cannot be reached (the message names it).
+        ArgumentError: a bad ``workers`` or ``scheduler_timeout``.
     """
-    n = check_workers(workers)
-    t = scheduler_timeout
-    if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 < t < math.inf):
-        raise ArgumentError("scheduler_timeout", t, "a finite number of seconds > 0")
-    bar = Progress(len(items), desc, enabled=progress)
-    try:
-        with _SignalGuard() as guard:
-            if not items:
-                return
-            if scheduler is not None:
-                yield from _dask(fn, items, scheduler, scheduler_timeout, bar, guard)
-            elif n == 1 or len(items) == 1:
-                for i, item in enumerate(items):
+
+    def __init__(
+        self,
+        *,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        scheduler_timeout: float = 10.0,
+    ) -> None:
+        self.workers = check_workers(workers)
+        t = scheduler_timeout
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 < t < math.inf):
+            raise ArgumentError("scheduler_timeout", t, "a finite number of seconds > 0")
+        self.scheduler, self.scheduler_timeout = scheduler, float(t)
+        self._pool: ProcessPoolExecutor | None = None
+        self._client: Any = None
+        self._guard = _SignalGuard()
+
+    def __enter__(self) -> Runner:
+        self._guard.__enter__()
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        try:
+            self._close(abort=exc_type is not None)
+        finally:
+            self._guard.__exit__()
+
+    def map(
+        self,
+        fn: Callable[[T], Any],
+        items: Sequence[T],
+        *,
+        cost: Sequence[float] | Callable[[T], float] | None = None,
+        desc: str = "runs",
+        progress: bool | None = None,
+    ) -> Iterator[tuple[int, Any]]:
+        """Yield ``(i, fn(items[i]))`` for every item, in the order they finish.
+
+        Args:
+            fn: a picklable (module-level) function.
+            items: picklable arguments, one run each.
+            cost: an estimate of each run's time (a sequence, or a function of the
+                item): the pool starts the costliest first (:func:`check_costs`).
+            desc: the label of the progress output.
+            progress: ``None``: a bar on a terminal, log lines otherwise; ``False``: silent.
+        """
+        order = check_costs(cost, items)
+        if self.workers == 1 or self.scheduler is None and len(items) == 1 and self._pool is None:
+            order = list(range(len(items)))  # in this process: the given order
+        bar = Progress(len(items), desc, enabled=progress)
+        try:
+            for i, out in self.stream(fn, [(i, items[i]) for i in order]):
+                bar.update()
+                yield i, out
+        finally:
+            bar.close()
+
+    def stream(
+        self,
+        fn: Callable[[T], Any],
+        items: Sequence[tuple[Any, T]],
+        more: Callable[[Any, Any], Sequence[tuple[Any, T]]] | None = None,
+    ) -> Iterator[tuple[Any, Any]]:
+        """Yield ``(key, fn(item))`` for ``(key, item)`` pairs as they finish; more may follow.
+
+        After each result, ``more(key, result)`` may return further ``(key, item)``
+        pairs, submitted at once (a tuning's next trial when its last run is in), so
+        that the pool never waits for a whole round. Items start in the given order.
+        """
+        guard = self._guard
+        try:
+            if self.scheduler is not None:
+                yield from self._dask(fn, items, more)
+            elif self.workers == 1 or (len(items) == 1 and more is None and self._pool is None):
+                queue = deque(items)
+                while queue:
+                    key, item = queue.popleft()
                     out = fn(item)
                     guard.check()  # a run that caught Interrupted gives no result
-                    bar.update()
-                    yield i, out
+                    yield key, out
+                    if more is not None:
+                        queue.extend(more(key, out))
             else:
-                yield from _pool(fn, items, min(n, len(items)), bar, guard)
-    finally:
-        bar.close()
+                yield from self._local(fn, items, more)
+        except BaseException:
+            guard.shielded = True
+            self._close(abort=True)
+            guard.shielded = False
+            raise
 
-
-def _pool(fn, items, n, bar, guard) -> Iterator[tuple[int, Any]]:
-    pool = ProcessPoolExecutor(
-        n, mp_context=get_context("spawn"), initializer=_worker_init, initargs=(os.getpid(),)
-    )
-    futures = {}
-    try:
-        futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
-        pending = set(futures)
+    def _local(self, fn, items, more) -> Iterator[tuple[Any, Any]]:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=get_context("spawn"),
+                initializer=_worker_init,
+                initargs=(os.getpid(),),
+            )
+        pool = self._pool
+        keys = {pool.submit(fn, item): key for key, item in items}
+        pending = set(keys)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
+                key = keys.pop(fut)
                 out = fut.result()
-                bar.update()
-                yield futures[fut], out
-    except BaseException:
-        guard.shielded = True
+                yield key, out
+                for k, item in more(key, out) if more is not None else ():
+                    f = pool.submit(fn, item)
+                    keys[f] = k
+                    pending.add(f)
+
+    def _dask(self, fn, items, more) -> Iterator[tuple[Any, Any]]:
+        try:
+            from dask.distributed import as_completed as dask_as_completed
+        except ImportError:  # pragma: no cover - an extra
+            raise FtcPinError(
+                "--scheduler needs dask.distributed: pip install 'ftc_pin[dask]'"
+            ) from None
+        if self._client is None:
+            self._client = _connect(self.scheduler, self.scheduler_timeout)
+        client = self._client
+        keys: dict[str, Any] = {}
+        self._futures = []
+
+        def submit(key: Any, item: Any, priority: int) -> Any:
+            f = client.submit(fn, item, pure=False, priority=priority)
+            keys[f.key] = key
+            self._futures.append(f)
+            return f
+
+        ahead = dask_as_completed([submit(k, x, -n) for n, (k, x) in enumerate(items)])
+        for fut in ahead:
+            out = fut.result()
+            key = keys.pop(fut.key)
+            yield key, out
+            for k, item in more(key, out) if more is not None else ():
+                ahead.add(submit(k, item, 0))
+
+    def _close(self, *, abort: bool) -> None:
+        """End the pool: wait for it, or (``abort``) cancel what is pending and end the workers."""
+        pool, self._pool = self._pool, None
+        client, self._client = self._client, None
+        if client is not None:
+            if abort:
+                client.cancel(getattr(self, "_futures", []))
+            client.close()
+        if pool is None:
+            return
+        if not abort:
+            pool.shutdown(wait=True)
+            return
         procs = list((getattr(pool, "_processes", None) or {}).values())
         manager = getattr(pool, "_executor_manager_thread", None)
         pool.shutdown(wait=False, cancel_futures=True)
@@ -269,108 +405,29 @@ def _pool(fn, items, n, bar, guard) -> Iterator[tuple[int, Any]]:
                 p.join(timeout=5)
         if manager is not None:  # it sees the workers gone and frees the pool's queues
             manager.join(timeout=5)
-        raise
-    else:
-        pool.shutdown(wait=True)
 
 
-def _dask(fn, items, scheduler, timeout, bar, guard) -> Iterator[tuple[int, Any]]:
-    try:
-        from dask.distributed import as_completed as dask_as_completed
-    except ImportError:  # pragma: no cover - an extra
-        raise FtcPinError(
-            "--scheduler needs dask.distributed: pip install 'ftc_pin[dask]'"
-        ) from None
-    client = _connect(scheduler, timeout)
-    with client:
-        futures = [client.submit(fn, item, pure=False) for item in items]
-        index = {f.key: i for i, f in enumerate(futures)}
-        try:
-            for fut in dask_as_completed(futures):
-                out = fut.result()
-                bar.update()
-                yield index[fut.key], out
-        except BaseException:
-            guard.shielded = True
-            client.cancel(futures)
-            raise
+def run_all(
+    fn: Callable[[T], Any],
+    items: Sequence[T],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_timeout: float = 10.0,
+    desc: str = "runs",
+    progress: bool | None = None,
+    cost: Sequence[float] | Callable[[T], float] | None = None,
+) -> Iterator[tuple[int, Any]]:
+    """Yield ``(i, fn(items[i]))`` for every item, in the order they finish (one batch).
 
+    :class:`Runner` for one batch: ``workers``, ``scheduler`` and
+    ``scheduler_timeout`` are its arguments; ``fn``, ``items``, ``cost``, ``desc``
+    and ``progress`` those of :meth:`Runner.map`.
 
-#: seconds past ``scheduler_timeout`` that :func:`_connect` waits for the client itself
-CONNECT_SLACK = 1.0
-
-
-def _check_address(scheduler: object) -> str:
-    """``scheduler`` if distributed can parse it as an address, else :class:`ArgumentError`."""
-    from distributed.comm import get_address_host_port, parse_address
-    from distributed.comm.registry import get_backend
-
-    expected = "a Dask scheduler address such as tcp://host:8786"
-    if not isinstance(scheduler, str) or "://" not in scheduler:
-        raise ArgumentError("scheduler", scheduler, expected)
-    try:
-        scheme, _ = parse_address(scheduler)
-        get_backend(scheme)
-        if scheme in ("tcp", "tls", "ws", "wss"):
-            get_address_host_port(scheduler)
-    except ValueError as exc:  # "missing port number", "unknown address scheme"
-        raise ArgumentError("scheduler", scheduler, f"{expected} ({exc})") from None
-    return scheduler
-
-
-def _connect(scheduler: str, timeout: float):
-    """A ``distributed.Client`` of ``scheduler``, or an :class:`FtcPinError` within the timeout.
-
-    The client is made in a thread and waited for at most ``timeout`` +
-    :data:`CONNECT_SLACK` seconds of wall-clock time: a server that accepts the
-    connection and never answers as a scheduler (an HTTP server) would hold
-    distributed's handshake for much longer than its own ``timeout``. Anything
-    that is not a scheduler's answer (distributed reads a garbage frame length,
-    a protocol error) is reported as "not a Dask scheduler".
+    Raises:
+        Interrupted: SIGINT or SIGTERM; the results yielded so far stand.
+        FtcPinError: the scheduler cannot be reached (the message names it).
     """
-    from dask.distributed import Client
-
-    _check_address(scheduler)
-    lock = threading.Lock()
-    box: dict[str, Any] = {}
-
-    def connect() -> None:
-        try:
-            client = Client(scheduler, timeout=timeout)
-        except BaseException as exc:
-            box["error"] = exc
-            return
-        with lock:
-            if box.get("gave_up"):
-                client.close()
-            else:
-                box["client"] = client
-
-    th = threading.Thread(target=connect, name="ftc_pin dask connect", daemon=True)
-    th.start()
-    try:
-        th.join(timeout + CONNECT_SLACK)
-    finally:
-        with lock:
-            if "client" not in box:
-                box["gave_up"] = True
-    if "client" in box:
-        return box["client"]
-    exc = box.get("error")
-    hint = "is it running, and is the address right?"
-    if exc is None:
-        raise FtcPinError(
-            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s: no scheduler "
-            f"answered (something accepts connections there but does not speak Dask); {hint}"
-        )
-    if isinstance(exc, (OSError, TimeoutError)):  # distributed: "Timed out trying to connect"
-        raise FtcPinError(
-            f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s "
-            f"({type(exc).__name__}: {exc}); {hint}"
-        ) from None
-    what = f"{type(exc).__name__}: {exc}"
-    if len(what) > 200:
-        what = what[:197] + "..."
-    raise FtcPinError(
-        f"{scheduler}: not a Dask scheduler ({what}); is the address that of a Dask scheduler?"
-    ) from None
+    n = min(check_workers(workers), max(1, len(items)))  # no idle workers for a small batch
+    with Runner(workers=n, scheduler=scheduler, scheduler_timeout=scheduler_timeout) as runner:
+        yield from runner.map(fn, items, cost=cost, desc=desc, progress=progress)

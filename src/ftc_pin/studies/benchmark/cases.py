@@ -35,6 +35,7 @@ from ...plant.presets import PlantPreset, franka_like, from_urdf
 from ...references import MinimumJerkPath
 from ...robot.loading import example_robot_data_dir, load_robot
 from ...robot.model import Robot
+from ..campaign.estimate import STEP_US, STEP_US_PER_DOF
 from ..panda import PANDA_WAYPOINTS
 
 __all__ = ["BENCH_ROBOTS", "Case", "PLANTS", "bench_robot", "cases", "plant_of", "reference_of"]
@@ -156,6 +157,12 @@ class Case:
             f"{self.robot}/{self.plant} e = {self.factor:g} on joint {self.joint + 1} "
             f"at {self.onset:g} s (seed {self.seed})"
         )
+
+    def cost(self) -> float:
+        """A rough estimate of the run's time [s], to start long runs first (the campaign's)."""
+        n = model_of(self.robot).nv
+        per_step = (STEP_US + STEP_US_PER_DOF * n) * 1e-6
+        return DURATION / DT * per_step * (2.0 if self.plant == "realistic" else 1.0)
 
     def faults(self):
         if self.joint is None:

@@ -48,7 +48,10 @@ def evaluate_all(
                         items.append((n, {}, c, "untuned (for_robot)"))
     rows: list[dict[str, Any]] = [{}] * len(items)
     jobs = [(n, params, c) for n, params, c, _ in items]
-    for i, row in run_all(run_case, jobs, workers=workers, desc="held-out", progress=progress):
+    costs = [c.cost() for _, _, c in jobs]
+    for i, row in run_all(
+        run_case, jobs, workers=workers, desc="held-out", progress=progress, cost=costs
+    ):
         row["tuning"] = items[i][3]
         row["params"] = json.dumps(items[i][1], sort_keys=True)
         rows[i] = row

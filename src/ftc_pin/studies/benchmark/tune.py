@@ -15,7 +15,11 @@ is tuned by Optuna's TPE sampler (seeded) over its log-scaled box:
   foreign or stale one is renamed (``NNN.bad``, ``.foreign``, ``.stale``) and its
   trial is run again.
 
-The families are tuned in parallel on the shared runner, one family per worker.
+The families are tuned together on one pool of the shared runner: the pool
+holds the training runs of one trial of every unfinished family, longest first,
+and a family's next trial starts as soon as its last run is in, so that every
+core stays busy; a family's trials, their order and numbers are the same
+whatever the number of workers.
 The best parameters are written as a preset with their provenance (command,
 budget, objective, seed, date) to ``<out>/presets.json``, sealed for the tuning
 plan (:func:`tuning_plan`).
@@ -35,12 +39,20 @@ from typing import Any
 
 from ...exceptions import ArgumentError, FtcPinError
 from ..provenance import digest, seal, why_not_current
-from ..runner import run_all
+from ..runner import Progress, Runner
 from .cases import cases
 from .evaluate import run_case
 from .families import FAMILIES, family
 
-__all__ = ["MAX_TRIALS", "OBJECTIVE", "load_presets", "tune", "tune_family", "tuning_plan"]
+__all__ = [
+    "MAX_TRIALS",
+    "OBJECTIVE",
+    "FamilyTuning",
+    "load_presets",
+    "tune",
+    "tune_family",
+    "tuning_plan",
+]
 
 #: the largest tuning budget per controller (each trial runs every training case)
 MAX_TRIALS = 100_000
@@ -117,35 +129,66 @@ def _stored_trials(folder: Path, plan: str) -> list[dict[str, Any]]:
     return done
 
 
-def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
-    """Tune one family (runs in one process): ``(robot, plant, family, trials, seed, out)``."""
-    robot, plant, name, trials, seed, out = args
-    optuna = _optuna()
-    fam = family(name)
-    train = cases(robot, plant, "train")
-    folder = Path(out) / f"{robot}_{plant}" / name.replace(" ", "_")
-    folder.mkdir(parents=True, exist_ok=True)
-    dists = {
-        k: optuna.distributions.FloatDistribution(lo, hi, log=True)
-        for k, (lo, hi, _) in fam.space.items()
-    }
-    study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
-    plan = _trial_plan(robot, plant, name, fam.space, seed)
-    done = _stored_trials(folder, plan)
-    for rec in done:
-        study.add_trial(
-            optuna.trial.create_trial(params=rec["params"], distributions=dists, value=rec["cost"])
+class FamilyTuning:
+    """The tuning of one family on one robot and plant, a trial at a time (ask, run, tell).
+
+    The study and its stored trials live in this process; the trial's training runs
+    can go anywhere (:func:`tune` runs every family's next trial on one pool). The
+    trials, their order and their numbers do not depend on where the runs went.
+
+    Args:
+        robot, plant, name: the benchmark robot, plant and family.
+        trials: the budget; seed: the sampler's seed; out: the work folder.
+    """
+
+    def __init__(self, robot: str, plant: str, name: str, trials: int, seed: int, out: str):
+        optuna = _optuna()
+        self.robot, self.plant, self.name, self.trials = robot, plant, name, trials
+        fam = family(name)
+        self.train = cases(robot, plant, "train")
+        self.folder = Path(out) / f"{robot}_{plant}" / name.replace(" ", "_")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._dists = {
+            k: optuna.distributions.FloatDistribution(lo, hi, log=True)
+            for k, (lo, hi, _) in fam.space.items()
+        }
+        self._study = optuna.create_study(
+            direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed)
         )
-    if not any(r["number"] == 0 for r in done):
-        study.enqueue_trial({k: v[2] for k, v in fam.space.items()})
-    taken = {r["number"] for r in done}
-    free = (n for n in range(len(taken) + trials + 1) if n not in taken)  # set-apart ones first
-    while len(done) < trials:
-        number = next(free)
-        trial = study.ask(dists)
-        rows = [run_case((name, trial.params, c)) for c in train]
+        self._plan = _trial_plan(robot, plant, name, fam.space, seed)
+        self.done = _stored_trials(self.folder, self._plan)
+        for rec in self.done:
+            self._study.add_trial(
+                optuna.trial.create_trial(
+                    params=rec["params"], distributions=self._dists, value=rec["cost"]
+                )
+            )
+        if not any(r["number"] == 0 for r in self.done):
+            self._study.enqueue_trial({k: v[2] for k, v in fam.space.items()})
+        taken = {r["number"] for r in self.done}
+        # the set-apart numbers first
+        self._free = (n for n in range(len(taken) + trials + 1) if n not in taken)
+        self._asked: tuple[int, Any] | None = None
+
+    @property
+    def finished(self) -> bool:
+        """Whether the budget is spent."""
+        return len(self.done) >= self.trials
+
+    def ask(self) -> list[tuple[str, dict[str, float], Any]]:
+        """The next trial's runs: one :func:`run_case` job per training case."""
+        trial = self._study.ask(self._dists)
+        self._asked = (next(self._free), trial)
+        return [(self.name, trial.params, c) for c in self.train]
+
+    def tell(self, rows: Sequence[dict[str, Any]]) -> None:
+        """The asked trial's rows, in the order of :meth:`ask`: its cost, stored and sealed."""
+        if self._asked is None:
+            raise FtcPinError(f"{self.name}: tell() without a trial asked (call ask() first)")
+        number, trial = self._asked
+        self._asked = None
         value = sum(r["cost"] for r in rows) / len(rows)
-        study.tell(trial, value)
+        self._study.tell(trial, value)
         rec = {
             "number": number,
             "params": trial.params,
@@ -153,20 +196,31 @@ def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
             "recovered": sum(bool(r["recovered"]) for r in rows if not r["healthy"]),
             "runs": len(rows),
         }
-        _write(folder / f"{number:03d}.json", seal(rec, plan))
-        done.append(rec)
-    done.sort(key=lambda r: r["number"])
-    best = min(done, key=lambda r: r["cost"])
-    return {
-        "robot": robot,
-        "plant": plant,
-        "controller": name,
-        "params": best["params"],
-        "cost": best["cost"],
-        "for_robot_cost": done[0]["cost"] if done[0]["number"] == 0 else math.nan,
-        "trials": len(done),
-        "train_runs": len(train),
-    }
+        _write(self.folder / f"{number:03d}.json", seal(rec, self._plan))
+        self.done.append(rec)
+
+    def result(self) -> dict[str, Any]:
+        """The preset: the best trial's parameters and cost, and the for_robot point's cost."""
+        done = sorted(self.done, key=lambda r: r["number"])
+        best = min(done, key=lambda r: r["cost"])
+        return {
+            "robot": self.robot,
+            "plant": self.plant,
+            "controller": self.name,
+            "params": best["params"],
+            "cost": best["cost"],
+            "for_robot_cost": done[0]["cost"] if done[0]["number"] == 0 else math.nan,
+            "trials": len(done),
+            "train_runs": len(self.train),
+        }
+
+
+def tune_family(args: tuple[str, str, str, int, int, str]) -> dict[str, Any]:
+    """Tune one family in this process: ``(robot, plant, family, trials, seed, out)``."""
+    t = FamilyTuning(*args)
+    while not t.finished:
+        t.tell([run_case(job) for job in t.ask()])
+    return t.result()
 
 
 def tune(
@@ -192,10 +246,11 @@ def tune(
         family(n)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    items = [(r, p, n, trials, seed, str(out)) for r in robots for p in plants for n in names]
-    results = [None] * len(items)
-    for i, res in run_all(tune_family, items, workers=workers, desc="tune", progress=progress):
-        results[i] = res
+    tunings = [
+        FamilyTuning(r, p, n, trials, seed, str(out)) for r in robots for p in plants for n in names
+    ]
+    _run_trials(tunings, workers, progress)
+    results = [t.result() for t in tunings]
     doc = {
         "provenance": {
             "command": command,
@@ -211,6 +266,44 @@ def tune(
     doc = seal(doc, tuning_plan(robots, plants, names, trials, seed))
     _write(out / "presets.json", doc)
     return doc
+
+
+def _run_trials(tunings: Sequence[FamilyTuning], workers: int | None, progress: bool | None):
+    """Every family's trials on one pool: a family's next trial starts when its last run is in.
+
+    The pool holds the training runs of one trial of every unfinished family (the
+    longest first), so no core waits for a round to end; each family's trials stay in
+    order, so the results are those of tuning the families one after the other.
+    """
+    left = sum((t.trials - len(t.done)) * len(t.train) for t in tunings if not t.finished)
+    bar = Progress(left, "tune", enabled=progress)
+    rows: dict[int, list[Any]] = {}
+
+    def trial_jobs(ti: int) -> list[tuple[tuple[int, int], Any]]:
+        jobs = tunings[ti].ask()
+        rows[ti] = [None] * len(jobs)
+        return sorted(
+            (((ti, j), job) for j, job in enumerate(jobs)), key=lambda kv: -kv[1][2].cost()
+        )
+
+    def more(key: tuple[int, int], row: Any) -> list[tuple[tuple[int, int], Any]]:
+        ti, j = key
+        rows[ti][j] = row
+        bar.update()
+        if any(r is None for r in rows[ti]):
+            return []
+        t = tunings[ti]
+        t.tell(rows.pop(ti))
+        return [] if t.finished else trial_jobs(ti)
+
+    first = [x for ti, t in enumerate(tunings) if not t.finished for x in trial_jobs(ti)]
+    first.sort(key=lambda kv: -kv[1][2].cost())
+    try:
+        with Runner(workers=workers) as runner:
+            for _ in runner.stream(run_case, first, more):
+                pass
+    finally:
+        bar.close()
 
 
 def load_presets(path: str | Path) -> dict[tuple[str, str, str], dict[str, float]]:

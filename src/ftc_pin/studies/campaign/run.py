@@ -217,6 +217,7 @@ def run_campaign(
             scheduler_timeout=scheduler_timeout,
             desc=f"campaign {campaign.name}",
             progress=progress,
+            cost=[s.cost() for s in todo],
         ):
             write_row(out, row, plan[row["scenario"]].digest)
             computed.append(str(row["scenario"]))

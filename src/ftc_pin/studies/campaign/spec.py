@@ -223,6 +223,16 @@ class ScenarioSpec:
         blob = json.dumps(d, sort_keys=True, default=str)
         return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
+    def cost(self) -> float:
+        """A rough estimate of the run's time [s] (:data:`STEP_US`), to start long runs first.
+
+        A plant other than the ideal one (stages, a payload) counts twice.
+        """
+        r = self.robot
+        n = _robot(r.source, r.gravity, tuple(r.locked_joints)).nv
+        periods = round(self.duration / self.dt)
+        return periods * (STEP_US + STEP_US_PER_DOF * n) * 1e-6 * (2.0 if r.plant else 1.0)
+
     def params(self) -> dict[str, Any]:
         """The row's parameter columns."""
         return {
