@@ -30,6 +30,7 @@ from .control.base import Controller
 from .diagnosis.observer import MomentumObserver
 from .exceptions import GainError
 from .plant.actuators import Actuators
+from .plant.stages.saturation import saturate
 from .robot.terms import DynamicsTerms
 
 __all__ = ["ObserverCompensated"]
@@ -68,6 +69,8 @@ class ObserverCompensated(Controller):
         self.backend = getattr(inner, "backend", "python")
         self.needs_minv = bool(getattr(inner, "needs_minv", False))
         self._terms = DynamicsTerms(inner.robot)
+        self._limit = np.ascontiguousarray(inner.robot.effort_limit, dtype=float)
+        self._over = np.zeros(inner.robot.nv, dtype=bool)
         # the observer takes the law's terms unless it models a payload the law does not
         self._share = self.observer.shares_terms
         self.reset()
@@ -110,9 +113,8 @@ class ObserverCompensated(Controller):
         if terms is None:
             terms = self._terms(q, v, self.needs_minv)
         tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms) - self._r
-        if self._clip:
-            lim = self.robot.effort_limit
-            np.clip(tau, -lim, lim, out=tau)
+        if self._clip:  # np.clip(tau, -lim, lim, out=tau), compiled
+            saturate(tau, self._limit, tau, self._over)
         self._r = self.observer.update(q, v, tau, check=False, terms=terms if self._share else None)
         self._steps += 1
         return tau

@@ -155,8 +155,9 @@ def evaluate(
     )
 
 
-def _job(args: tuple[int, str, DSMCGains, ReproductionSettings]):
-    case, label, gains, settings = args
+def _job(args: tuple[int, str, DSMCGains, ReproductionSettings, str | None]):
+    """One run, judged; with a folder, its two figures too (drawn in the worker, in parallel)."""
+    case, label, gains, settings, fig_dir = args
     scenario = paper_scenario(
         case, gains, settings.dt, duration=settings.duration, substeps=settings.substeps
     )
@@ -165,8 +166,10 @@ def _job(args: tuple[int, str, DSMCGains, ReproductionSettings]):
     except DivergenceError as exc:
         backend = scenario.controller.backend
         out = CaseOutcome(case, label, settings.dt, str(exc), backend=backend)
-        return case, label, settings.dt, None, out
-    return case, label, settings.dt, res, evaluate(res, case, label, settings)
+        return case, label, settings.dt, None, out, []
+    outcome = evaluate(res, case, label, settings)
+    files = case_figures(res, case, label, Path(fig_dir)) if fig_dir is not None else []
+    return case, label, settings.dt, res, outcome, files
 
 
 def _cpus() -> int:
@@ -351,20 +354,25 @@ def reproduce(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sets = gain_sets()
-    jobs = [(case, label, g, settings) for label, g in sets.items() for case in PAPER_CASES]
+    fig_dir = str(out) if figures else None
+    jobs = [
+        (case, label, g, settings, fig_dir) for label, g in sets.items() for case in PAPER_CASES
+    ]
     if check_dt:
         half = ReproductionSettings(**{**asdict(settings), "dt": settings.dt / 2})
-        jobs += [(case, "documented", sets["documented"], half) for case in PAPER_CASES]
+        jobs += [(case, "documented", sets["documented"], half, None) for case in PAPER_CASES]
     # longest jobs first keeps both cores busy
     jobs.sort(key=lambda j: j[3].dt)
     outcomes: dict[tuple[str, int], CaseOutcome] = {}
     results: dict[tuple[str, int], SimulationResult] = {}
     dt_check: dict[int, CaseOutcome] = {}
-    for _, (case, label, dt, res, outcome) in run_all(
+    drawn: dict[tuple[str, int], list[Path]] = {}
+    for _, (case, label, dt, res, outcome, files) in run_all(
         _job, jobs, workers=workers, desc="paper cases", progress=progress
     ):
         if dt == settings.dt:
             outcomes[(label, case)] = outcome
+            drawn[(label, case)] = files
             if res is not None:
                 results[(label, case)] = res
         else:
@@ -374,7 +382,9 @@ def reproduce(
     rep = Reproduction(settings, outcomes, results, dt_check, [], 0.0, "+".join(backends))
     files = []
     if figures:
-        files += write_figures(rep, out)
+        for case in PAPER_CASES:  # the per-case figures, in the paper's order
+            files += [f for label in ("documented", "printed") for f in drawn[(label, case)]]
+        files += summary_figures(rep, out)
     rep.wall_time = time.perf_counter() - t_start
     (out / "table1.md").write_text(
         f"Law backend: {rep.backend} (the law's one implementation; numba and plain Python "
@@ -392,32 +402,31 @@ def reproduce(
     return rep
 
 
-def write_figures(rep: Reproduction, out: Path) -> list[Path]:
-    """Figures 1-8 of the paper (tracking, torque per case), estimates and errors."""
-    from ...plots import _plt, plot_errors, plot_estimates, plot_torques, plot_tracking
+def case_figures(res: SimulationResult, case: int, label: str, out: Path) -> list[Path]:
+    """Figures ``case`` (tracking) and ``case + 4`` (torque) of the paper for one gain set."""
+    from ...plots import _plt, plot_torques, plot_tracking
+
+    plt = _plt()
+    g = "documented gains" if label == "documented" else "printed gains"
+    fig = plot_tracking(
+        res, labels=[g], title=f"Case {case} ({PAPER_CASES[case].description}): tracking, {g}"
+    )
+    tracking = out / f"fig{case}_case{case}_tracking_{label}.png"
+    fig.savefig(tracking)
+    plt.close(fig)
+    fig = plot_torques(res, labels=[g], title=f"Case {case}: control torque, {g}")
+    torque = out / f"fig{case + 4}_case{case}_torque_{label}.png"
+    fig.savefig(torque)
+    plt.close(fig)
+    return [tracking, torque]
+
+
+def summary_figures(rep: Reproduction, out: Path) -> list[Path]:
+    """Figures 9 (the adaptive estimates) and 10 (the position errors), over every run."""
+    from ...plots import _plt, plot_errors, plot_estimates
 
     plt = _plt()
     files = []
-    for case in PAPER_CASES:
-        for label in ("documented", "printed"):
-            res = rep.results.get((label, case))
-            if res is None:
-                continue
-            g = "documented gains" if label == "documented" else "printed gains"
-            fig = plot_tracking(
-                res,
-                labels=[g],
-                title=f"Case {case} ({PAPER_CASES[case].description}): tracking, {g}",
-            )
-            p = out / f"fig{case}_case{case}_tracking_{label}.png"
-            fig.savefig(p)
-            plt.close(fig)
-            files.append(p)
-            fig = plot_torques(res, labels=[g], title=f"Case {case}: control torque, {g}")
-            p = out / f"fig{case + 4}_case{case}_torque_{label}.png"
-            fig.savefig(p)
-            plt.close(fig)
-            files.append(p)
     runs, labels = [], []
     for label in ("documented", "printed"):
         for case in PAPER_CASES:

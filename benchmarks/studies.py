@@ -1,0 +1,146 @@
+"""Do the studies keep both cores busy? The same work on one worker and on two.
+
+    python benchmarks/studies.py            # about 12 minutes on 2 cores
+    python benchmarks/studies.py --scale 0.3
+
+For ``tune``, the held-out ``benchmark`` evaluation and a ``campaign``, a fixed
+piece of work runs with ``workers=1`` (in this process) and ``workers=2`` (a
+pool), from a fresh process each time so that neither inherits the other's warm
+caches. The figure is simulated seconds per wall second, and the target is the
+two-worker figure at least 1.9x the one-worker figure. Each pair must also give
+the same numbers: the same trials, the same rows.
+
+The work is sized so that one worker needs about two minutes at ``--scale 1``:
+the fixed cost of a pool (the workers import ftc_pin and load their compiled
+kernels, about 3 s) is then a few percent; it is what a short study loses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+TARGET = 1.9
+
+#: one study's work, run as ``python -c`` in a fresh process: prints a JSON line
+SCRIPTS = {
+    "tune": """
+        from ftc_pin.studies.benchmark.tune import tune
+        from ftc_pin.studies.benchmark.cases import DURATION
+        fams = ["CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"]
+        doc = tune(["panda"], ["realistic"], OUT, controllers=fams, trials=TRIALS,
+                   workers=WORKERS, progress=False)
+        runs = sum(p["trials"] * p["train_runs"] for p in doc["presets"])
+        result = {"simulated_s": runs * DURATION,
+                  "numbers": [(p["controller"], p["params"], p["cost"]) for p in doc["presets"]]}
+    """,
+    "benchmark": """
+        from ftc_pin.studies.benchmark.report import evaluate_all
+        from ftc_pin.studies.benchmark.cases import DURATION
+        fams = ["CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"]
+        fams = fams[: max(1, round(len(fams) * SCALE))]
+        rows = evaluate_all({}, ["panda"], ["realistic", "ideal"], controllers=fams,
+                            workers=WORKERS, progress=False)
+        result = {"simulated_s": len(rows) * DURATION,
+                  "numbers": sorted((r["controller"], r["case"], r["cost"]) for r in rows)}
+    """,
+    "campaign": """
+        from ftc_pin.studies.campaign import campaign_from_dict, run_campaign
+        panda = {"source": "panda", "reference": {"kind": "panda_path", "segment": 1.5},
+                 "start_on_reference": True}
+        real = {**panda, "plant": {"preset": "franka_like",
+                                   "payload": {"link": "panda_link7", "mass": 1.5}}}
+        c = campaign_from_dict({
+            "campaign": {"name": "scaling", "duration": 6.0, "dt": 1e-3},
+            "robots": [panda, real],
+            "controllers": [
+                {"name": "DSMC", "kind": "adaptive_dsmc", "gains": "panda_1khz",
+                 "options": {"law": "per_joint", "boundary_layer": "auto",
+                             "clip_to_effort": True}},
+                {"name": "CTC-PD", "kind": "computed_torque", "gains": "panda",
+                 "options": {"clip_to_effort": True}},
+            ],
+            "faults": {"kind": "loss_of_effectiveness",
+                       "joints": [f"panda_joint{j}" for j in range(1, 8)],
+                       "factors": [0.3, 0.6, 0.9][: max(1, round(3 * SCALE))],
+                       "onsets": [2.0]},
+        })
+        res = run_campaign(c, OUT, workers=WORKERS, progress=False)
+        df = res.table.sort_values("scenario")
+        cols = [k for k in ("scenario", "status", "recovered", "max_error_after") if k in df]
+        result = {"simulated_s": float(df["duration"].sum()),
+                  "numbers": df[cols].astype(str).values.tolist()}
+    """,
+}
+
+
+def run_study(name: str, workers: int, scale: float) -> dict:
+    """One study in a fresh process: wall time, simulated seconds, and its numbers."""
+    with tempfile.TemporaryDirectory() as tmp:
+        body = textwrap.dedent(SCRIPTS[name])
+        code = (
+            "import json, time\n"
+            f"OUT, WORKERS, SCALE = {tmp!r}, {workers}, {scale}\n"
+            f"TRIALS = max(2, round(12 * {scale}))\n"
+            "t0 = time.perf_counter()\n"
+            f"{body}\n"
+            "result['wall_s'] = time.perf_counter() - t0\n"
+            "print(json.dumps(result, default=str))\n"
+        )
+        done = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parents[1],
+            check=False,
+        )
+    if done.returncode:
+        raise RuntimeError(f"{name} with {workers} worker(s) failed:\n{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def bench_studies(scale: float = 1.0, names=tuple(SCRIPTS)) -> dict:
+    """Per study: simulated s per wall s on 1 and 2 workers, their ratio, identical numbers."""
+    out = {}
+    for name in names:
+        one = run_study(name, 1, scale)
+        two = run_study(name, 2, scale)
+        r1 = one["simulated_s"] / one["wall_s"]
+        r2 = two["simulated_s"] / two["wall_s"]
+        out[name] = {
+            "simulated_s": one["simulated_s"],
+            "wall_s_1_worker": one["wall_s"],
+            "wall_s_2_workers": two["wall_s"],
+            "sim_per_wall_1_worker": r1,
+            "sim_per_wall_2_workers": r2,
+            "ratio": r2 / r1,
+            "target": TARGET,
+            "met": r2 / r1 >= TARGET,
+            "same_numbers": one["numbers"] == two["numbers"],
+        }
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scale", type=float, default=1.0, help="the work's size (1: ~2 min)")
+    ap.add_argument("--studies", default=",".join(SCRIPTS), help="comma-separated")
+    args = ap.parse_args()
+    res = bench_studies(args.scale, tuple(args.studies.split(",")))
+    for name, r in res.items():
+        print(
+            f"{name:10s} {r['simulated_s']:7.0f} simulated s: 1 worker {r['wall_s_1_worker']:6.1f}"
+            f" s, 2 workers {r['wall_s_2_workers']:6.1f} s, ratio {r['ratio']:.2f}"
+            f" (target >= {TARGET}: {'met' if r['met'] else 'not met'}), "
+            f"same numbers: {'yes' if r['same_numbers'] else 'NO'}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
