@@ -3,8 +3,10 @@
     python benchmarks/run.py            # about 25 minutes on 2 cores (the studies: 15)
     python benchmarks/run.py --quick    # the loops, the paper case, reproduce (about 4)
 
-Every figure is set against a baseline timed in the same run, interleaved with it
-(the machine is noisy), and each time is the fastest of several repeats:
+Every figure is set against a baseline timed in the same run (the machine is
+noisy); the loops are interleaved with their baselines and each keeps the fastest
+of three runs (a run's time includes building it, about 1 % of 3000 periods); the
+paper case, reproduce and the studies are timed once each:
 
 1. **Closed loops, per control period**, against the raw Pinocchio calls they need
    (one shared dynamics tick, crba + computeCoriolisMatrix + computeGeneralizedGravity
@@ -204,10 +206,10 @@ def bench_paper_case(duration: float = 20.0) -> dict:
     ctrl = AdaptiveDSMC(robot, gains, dt)
     fault = [LossOfEffectiveness("joint2", schedule=Step(10.0), factor=0.2)]
     dist = SinusoidalVelocityDisturbance(0.2)
-    kw = dict(dt=dt, faults=fault, disturbance=dist, progress=False)
+    kw = dict(dt=dt, disturbance=dist, progress=False)
     simulate(robot, ctrl, Sinusoid.paper(), duration=0.05, **kw)  # warm-up
     t0 = time.perf_counter()
-    res = simulate(robot, ctrl, Sinusoid.paper(), duration=duration, **kw)
+    res = simulate(robot, ctrl, Sinusoid.paper(), duration=duration, faults=fault, **kw)
     t_ftc = time.perf_counter() - t0
     t0 = time.perf_counter()
     q_hand = analytic_paper_case(gains, dt, duration)
@@ -353,7 +355,7 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the studies (about 15 min)")
-    ap.add_argument("--scale", type=float, default=2.0, help="the studies' work (1: ~2 min each)")
+    ap.add_argument("--scale", type=float, default=2.0, help="the studies' work (2: ~2 min each)")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
     args = ap.parse_args()
     results: dict = {"machine": machine(), "command": " ".join(sys.argv)}

@@ -1,6 +1,6 @@
 """Do the studies keep both cores busy? The same work on one worker and on two.
 
-    python benchmarks/studies.py            # about 12 minutes on 2 cores
+    python benchmarks/studies.py            # about 15 minutes on 2 cores
     python benchmarks/studies.py --scale 0.3
 
 For ``tune``, the held-out ``benchmark`` evaluation and a ``campaign``, a fixed
@@ -10,9 +10,10 @@ caches. The figure is simulated seconds per wall second, and the target is the
 two-worker figure at least 1.9x the one-worker figure. Each pair must also give
 the same numbers: the same trials, the same rows.
 
-The work is sized so that one worker needs about two minutes at ``--scale 1``:
-the fixed cost of a pool (the workers import ftc_pin and load their compiled
-kernels, about 3 s) is then a few percent; it is what a short study loses.
+The work grows with ``--scale`` (trials, robots, fault onsets): at ``--scale 2``
+one worker needs about two minutes per study. The fixed cost of a pool (the
+workers start, import ftc_pin and load their compiled kernels: about 3 s) is then
+a few percent; it is what a short study loses.
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ SCRIPTS = {
         from ftc_pin.studies.benchmark.cases import DURATION
         fams = ["CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"]
         fams = fams[: max(1, round(len(fams) * SCALE))]
-        rows = evaluate_all({}, ["panda"], ["realistic", "ideal"], controllers=fams,
+        robots = ["panda", "ur5"] if SCALE > 1 else ["panda"]
+        rows = evaluate_all({}, robots, ["realistic", "ideal"], controllers=fams,
                             workers=WORKERS, progress=False)
         result = {"simulated_s": len(rows) * DURATION,
                   "numbers": sorted((r["controller"], r["case"], r["cost"]) for r in rows)}
@@ -68,7 +70,7 @@ SCRIPTS = {
             "faults": {"kind": "loss_of_effectiveness",
                        "joints": [f"panda_joint{j}" for j in range(1, 8)],
                        "factors": [0.3, 0.6, 0.9][: max(1, round(3 * SCALE))],
-                       "onsets": [2.0]},
+                       "onsets": [1.0, 1.5, 2.0, 2.5, 3.0, 3.5][: max(1, round(2 * SCALE))]},
         })
         res = run_campaign(c, OUT, workers=WORKERS, progress=False)
         df = res.table.sort_values("scenario")
@@ -104,8 +106,21 @@ def run_study(name: str, workers: int, scale: float) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+WARM = """
+from ftc_pin.studies.benchmark.cases import cases
+from ftc_pin.studies.benchmark.evaluate import run_case
+for fam in ("CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"):
+    run_case((fam, {}, cases("panda", "realistic", "test")[0]))
+"""
+
+
 def bench_studies(scale: float = 1.0, names=tuple(SCRIPTS)) -> dict:
-    """Per study: simulated s per wall s on 1 and 2 workers, their ratio, identical numbers."""
+    """Per study: simulated s per wall s on 1 and 2 workers, their ratio, identical numbers.
+
+    A first process runs each family once, so that numba's on-disk cache holds every
+    kernel: neither measured run pays for a compilation.
+    """
+    subprocess.run([sys.executable, "-c", WARM], check=True, capture_output=True)
     out = {}
     for name in names:
         one = run_study(name, 1, scale)
@@ -128,7 +143,7 @@ def bench_studies(scale: float = 1.0, names=tuple(SCRIPTS)) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scale", type=float, default=1.0, help="the work's size (1: ~2 min)")
+    ap.add_argument("--scale", type=float, default=2.0, help="the work's size (2: ~2 min each)")
     ap.add_argument("--studies", default=",".join(SCRIPTS), help="comma-separated")
     args = ap.parse_args()
     res = bench_studies(args.scale, tuple(args.studies.split(",")))

@@ -11,6 +11,7 @@ order give the same bits, NaN, infinities and signed zeros included.
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -19,7 +20,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from ftc_pin import SinusoidalVelocityDisturbance
+from ftc_pin import DimensionError, SinusoidalVelocityDisturbance
 from ftc_pin._jit import python_function
 from ftc_pin.diagnosis.observer import MomentumObserver
 from ftc_pin.plant import PlantChange, franka_like, make_plant
@@ -38,9 +39,11 @@ from ftc_pin.robot.terms import DynamicsTerms, friction
 SPECIAL = np.array([0.0, -0.0, np.nan, np.inf, -np.inf, 1.5, -2.5, 0.5, 1e-300])
 
 
-def vectors(rng, n=9):
+def vectors(rng, n=16, special=0.5):
+    """Random values, about ``special`` of them drawn from :data:`SPECIAL`, shuffled."""
     x = rng.normal(0.0, 3.0, n)
-    x[: len(SPECIAL)] = SPECIAL[:n]
+    pick = rng.uniform(size=n) < special
+    x[pick] = rng.choice(SPECIAL, pick.sum())
     return x
 
 
@@ -49,51 +52,65 @@ def same(a, b):
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("seed", range(20))
 @np.errstate(all="ignore")
 def test_stage_kernels_equal_their_numpy_expressions(seed):
     rng = np.random.default_rng(seed)
-    u, prev = vectors(rng), rng.normal(0.0, 3.0, 9)
-    rate, alpha = np.abs(rng.normal(0.0, 1.0, 9)), rng.uniform(0.0, 1.0, 9)
-    limit = np.abs(rng.normal(0.0, 2.0, 9))
+    n = 16
+    u, prev = vectors(rng), vectors(rng)
+    rate, alpha, limit = np.abs(vectors(rng)), rng.uniform(0.0, 1.0, n), np.abs(vectors(rng))
     for kernel in (rate_limit, python_function(rate_limit)):
-        out, flag = np.empty(9), np.empty(9, dtype=bool)
+        out, flag = np.empty(n), np.empty(n, dtype=bool)
         kernel(u, prev, rate, out, flag)
         lo, hi = prev - rate, prev + rate
         assert same(out, np.clip(u, lo, hi)) and same(flag, (u < lo) | (u > hi))
     for kernel in (lag, python_function(lag)):
-        out = np.empty(9)
+        out = np.empty(n)
         kernel(u, prev, alpha, out)
         assert same(out, prev + alpha * (u - prev))
     for kernel in (saturate, python_function(saturate)):
-        out, over = np.empty(9), np.empty(9, dtype=bool)
+        out, over = np.full(n, 7.0), np.empty(n, dtype=bool)
         found = kernel(u, limit, out, over)
         assert same(over, np.abs(u) > limit) and found == bool(over.any())
-        assert same(out, np.clip(u, -limit, limit))
-    res = np.where(rng.uniform(size=9) > 0.3, 2 * np.pi / 2**19, 0.0)
-    q = rng.normal(0.0, 2.0, 9)
+        if found:
+            assert same(out, np.clip(u, -limit, limit))
+        inplace = u.copy()  # the observer wrapper clips in place
+        kernel(inplace, limit, inplace, over)
+        assert same(inplace, np.clip(u, -limit, limit) if found else u)
+    res = np.where(rng.uniform(size=n) > 0.3, 2 * np.pi / 2**19, 0.0)
+    q = rng.normal(0.0, 2.0, n)
     q[0] = 2.5 * res[0] if res[0] else q[0]  # a tie: half to even
     for kernel in (quantise, python_function(quantise)):
-        out = np.empty(9)
+        out = np.empty(n)
         kernel(q, res, out)
         assert same(out, np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q))
-    filt, dt, a = rng.normal(size=9), 1e-3, 0.47
+    filt, dt, a = vectors(rng), 1e-3, 0.47
     for kernel in (difference, python_function(difference)):
-        out = np.empty(9)
-        kernel(q, prev, filt, dt, a, out)
-        assert same(out, filt + a * ((q - prev) / dt - filt))
-    z, sigma = rng.normal(size=9), np.abs(rng.normal(size=9))
+        out = np.empty(n)
+        kernel(u, prev, filt, dt, a, out)
+        assert same(out, filt + a * ((u - prev) / dt - filt))
+    z, sigma = vectors(rng), np.abs(vectors(rng))
     for kernel in (add_noise, python_function(add_noise)):
-        out = np.empty(9)
-        kernel(q, z, sigma, out)
-        assert same(out, q + z * sigma)
+        out = np.empty(n)
+        kernel(u, z, sigma, out)
+        assert same(out, u + z * sigma)
+
+
+def test_the_c_library_sine_is_numpys_here():
+    """The fused engine takes sin from the C library, the general path from numpy.
+
+    They are the same function on this machine (so the paths give the same bits); a numpy
+    whose SIMD sine differs by an ulp (numpy/numpy#23523) fails here, and the docs say so.
+    """
+    x = np.random.default_rng(0).uniform(-20.0, 20.0, 200_000)
+    assert same(np.sin(x), np.array([math.sin(t) for t in x]))
 
 
 @pytest.mark.parametrize("seed", range(5))
 @np.errstate(all="ignore")  # sin(inf) is NaN in both paths
 def test_friction_and_joint_input_equal_the_general_path(seed):
     rng = np.random.default_rng(seed)
-    v, tau = vectors(rng), rng.normal(size=9)
+    v, tau = vectors(rng, 9), vectors(rng, 9, 0.2)
     d, c = np.abs(rng.normal(size=9)), np.abs(rng.normal(size=9))
     F = d * v + c * np.sign(v)
     for kernel in (friction, python_function(friction)):
@@ -162,6 +179,23 @@ def test_noise_drawn_in_blocks_is_one_draw_per_period():
         qa, va = st.step(0.0, q, v)
         assert same(qa, q + rng.normal(0.0, 1.0, 7) * qn)
         assert same(va, v + rng.normal(0.0, 1.0, 7) * vn)
+
+
+def test_noise_of_one_signal_and_a_new_size():
+    st = SensorNoise(np.zeros(3), np.full(3, 0.1), seed=2)  # velocity noise only
+    rng = np.random.default_rng(2)
+    q, v = np.zeros(3), np.ones(3)
+    qa, va = st.step(0.0, q, v)
+    assert qa is q and same(va, v + rng.normal(0.0, 1.0, 3) * 0.1)
+    st = SensorNoise(np.array(1e-3), np.array(0.0), seed=2)  # one value for every joint
+    assert st.step(0.0, np.zeros(3), v)[0].shape == (3,)
+    assert st.step(0.0, np.zeros(5), np.ones(5))[0].shape == (5,)  # a new size: new draws
+
+
+def test_the_fused_engine_refuses_a_torque_of_the_wrong_size(panda):
+    eng = PinocchioEngine(panda, SinusoidalVelocityDisturbance(0.2))
+    with pytest.raises(DimensionError, match="tau"):
+        eng.advance(0.0, np.zeros(7), np.zeros(7), np.zeros(3), 1e-3, None)
 
 
 def test_stages_take_one_value_for_every_joint():

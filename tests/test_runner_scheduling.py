@@ -40,10 +40,11 @@ def test_costs_order_the_runs_longest_first():
 
 
 def test_a_pool_starts_the_costliest_run_first():
-    items = [0.05, 0.05, 0.05, 0.05, 0.6]
+    """Given last, the long run starts with the first pair (not after the short ones)."""
+    items = [0.3, 0.3, 0.3, 0.3, 1.2]
     out = dict(run_all(_timed, items, workers=2, progress=False, cost=items))
     starts = sorted(start for _, start, _ in out.values())
-    assert out[4][1] <= starts[1]  # the long run is among the first two to start
+    assert out[4][1] < starts[2]  # in the given order it would start third or later
     assert {i: s for i, (s, _, _) in out.items()} == dict(enumerate(items))
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..disturbances import Disturbance, SinusoidalVelocityDisturbance
-from ..exceptions import GainError
+from ..exceptions import DimensionError, GainError
 from ..robot.model import Robot
 from .integrators import (
     INTEGRATORS,
@@ -146,6 +146,7 @@ class PinocchioEngine(Engine):
             dist is None or type(dist) is SinusoidalVelocityDisturbance
         )
         self._amp = -1.0 if dist is None else float(getattr(dist, "amplitude", -1.0))
+        self._fused_for = dist  # another disturbance set later takes the general path
         self._friction = bool(robot.has_friction)
         self._damping = np.ascontiguousarray(robot.damping, dtype=float)
         self._coulomb = np.ascontiguousarray(robot.coulomb_friction, dtype=float)
@@ -181,7 +182,10 @@ class PinocchioEngine(Engine):
             )
 
     def advance(self, t, q, v, tau, dt, lock):
-        if lock is None and self._fused:
+        if lock is None and self._fused and self.disturbance is self._fused_for:
+            n = self._buf[0].shape
+            if not (getattr(tau, "shape", None) == getattr(v, "shape", None) == q.shape == n):
+                raise DimensionError("tau, q, v", (np.shape(tau), np.shape(q), np.shape(v)), n)
             return self._advance_fused(q, v, tau, dt)
         model, data = self._model, self._data
         config = self.robot.configuration

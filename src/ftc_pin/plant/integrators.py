@@ -9,12 +9,16 @@ compiled by numba where it is installed and plain Python otherwise
 (:class:`~ftc_pin.plant.engine.PinocchioEngine`): the torque that enters ABA,
 tau + A sin(v) - (d v + c sgn v), computed in the same kernel as the RK4 stage
 that needs it, with the same operations in the same order as the general path
-(a disturbance object and :meth:`~ftc_pin.Robot.friction`), so that both give
-the same bits.
+(a disturbance object and :meth:`~ftc_pin.Robot.friction`). The sine is the C
+library's, compiled or not; the general path's is numpy's. The two agree bit for
+bit where numpy's float64 sine is the C library's (``tests/test_fast_path.py``
+checks it on this machine); a numpy whose SIMD sine differs by an ulp
+(numpy/numpy#23523, on some AVX-512 builds) would make the paths differ by as much.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Literal
 
@@ -40,6 +44,15 @@ def _stage(q, v, vk, ak, c, q_out, v_out):
 
 
 @jit
+def _sin(x):
+    """The C library's sin; for a non-finite x, x - x: the NaN numpy and the C library give.
+
+    (Python's math.sin raises there; x - x is x's NaN, or the processor's default NaN.)
+    """
+    return math.sin(x) if math.isfinite(x) else x - x
+
+
+@jit
 def joint_input(tau, v, amp, damping, coulomb, friction, u):
     """u = tau + amp sin(v) (amp >= 0; amp < 0: no disturbance) - (damping v + coulomb sgn v).
 
@@ -49,7 +62,7 @@ def joint_input(tau, v, amp, damping, coulomb, friction, u):
     for i in range(v.shape[0]):
         x = tau[i]
         if amp >= 0.0:
-            x = x + amp * np.sin(v[i])
+            x = x + amp * _sin(v[i])
         if friction:
             vi = v[i]
             sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
@@ -66,7 +79,7 @@ def stage_input(q, v, vk, ak, c, q_out, v_out, tau, amp, damping, coulomb, frict
         v_out[i] = vi
         x = tau[i]
         if amp >= 0.0:
-            x = x + amp * np.sin(vi)
+            x = x + amp * _sin(vi)
         if friction:
             sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
             x = x - (damping[i] * vi + coulomb[i] * sgn)

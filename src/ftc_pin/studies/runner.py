@@ -26,6 +26,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import closing
 from multiprocessing import get_context
 from typing import Any, TypeVar
 
@@ -256,6 +257,7 @@ class Runner:
         self.scheduler, self.scheduler_timeout = scheduler, float(t)
         self._pool: ProcessPoolExecutor | None = None
         self._client: Any = None
+        self._futures: dict[str, Any] = {}  # the Dask runs submitted and not yet received
         self._guard = _SignalGuard()
 
     def __enter__(self) -> Runner:
@@ -264,9 +266,21 @@ class Runner:
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         try:
-            self._close(abort=exc_type is not None)
+            if exc_type is not None:
+                self._abort()
+            else:
+                self._close(abort=False)
         finally:
             self._guard.__exit__()
+
+    def _abort(self) -> None:
+        """End the workers, shielded from further signals (they would cut the clean-up short)."""
+        guard = self._guard
+        guard.shielded = True
+        try:
+            self._close(abort=True)
+        finally:
+            guard.shielded = False
 
     def map(
         self,
@@ -288,13 +302,15 @@ class Runner:
             progress: ``None``: a bar on a terminal, log lines otherwise; ``False``: silent.
         """
         order = check_costs(cost, items)
-        if self.workers == 1 or self.scheduler is None and len(items) == 1 and self._pool is None:
+        here = self.workers == 1 or (len(items) == 1 and self._pool is None)
+        if self.scheduler is None and here:
             order = list(range(len(items)))  # in this process: the given order
         bar = Progress(len(items), desc, enabled=progress)
         try:
-            for i, out in self.stream(fn, [(i, items[i]) for i in order]):
-                bar.update()
-                yield i, out
+            with closing(self.stream(fn, [(i, items[i]) for i in order])) as runs:
+                for i, out in runs:
+                    bar.update()
+                    yield i, out
         finally:
             bar.close()
 
@@ -326,9 +342,7 @@ class Runner:
             else:
                 yield from self._local(fn, items, more)
         except BaseException:
-            guard.shielded = True
-            self._close(abort=True)
-            guard.shielded = False
+            self._abort()
             raise
 
     def _local(self, fn, items, more) -> Iterator[tuple[Any, Any]]:
@@ -364,18 +378,18 @@ class Runner:
             self._client = _connect(self.scheduler, self.scheduler_timeout)
         client = self._client
         keys: dict[str, Any] = {}
-        self._futures = []
 
         def submit(key: Any, item: Any, priority: int) -> Any:
             f = client.submit(fn, item, pure=False, priority=priority)
             keys[f.key] = key
-            self._futures.append(f)
+            self._futures[f.key] = f  # cancelled if the run is stopped
             return f
 
         ahead = dask_as_completed([submit(k, x, -n) for n, (k, x) in enumerate(items)])
         for fut in ahead:
             out = fut.result()
             key = keys.pop(fut.key)
+            self._futures.pop(fut.key, None)  # done: not held in the cluster's memory
             yield key, out
             for k, item in more(key, out) if more is not None else ():
                 ahead.add(submit(k, item, 0))
@@ -384,9 +398,10 @@ class Runner:
         """End the pool: wait for it, or (``abort``) cancel what is pending and end the workers."""
         pool, self._pool = self._pool, None
         client, self._client = self._client, None
+        futures, self._futures = list(self._futures.values()), {}
         if client is not None:
             if abort:
-                client.cancel(getattr(self, "_futures", []))
+                client.cancel(futures)
             client.close()
         if pool is None:
             return

@@ -23,7 +23,7 @@ def per_joint(values: np.ndarray, like: np.ndarray) -> np.ndarray:
     """``values`` as a contiguous float array of ``like``'s shape (one value broadcast).
 
     The compiled stage kernels index one value per joint without bounds checks;
-    a stage fits its parameters once, at the first period, with this.
+    a stage fits its parameters with this each period (no copy when they fit).
     """
     if values.shape == like.shape:
         return values

@@ -24,7 +24,7 @@ class Lag(ActuationStage):
     def step(self, t: float, u: np.ndarray) -> np.ndarray:
         prev = u if self._prev is None else self._prev
         out = np.empty_like(u)
-        self.alpha = alpha = per_joint(self.alpha, u)
+        alpha = per_joint(self.alpha, u)
         lag(u, prev, alpha, out)
         self._prev = out
         return out

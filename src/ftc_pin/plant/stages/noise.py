@@ -41,8 +41,8 @@ class SensorNoise(MeasurementStage):
         Drawn :data:`BLOCK` periods at a time: numpy's generator fills an array in
         order, so the numbers are those of one draw per signal and period.
         """
-        if self._row == self._block.shape[0]:
-            width = n * (int(self._noisy_q) + int(self._noisy_v))
+        width = n * (int(self._noisy_q) + int(self._noisy_v))
+        if self._row == self._block.shape[0] or self._block.shape[1] != width:
             self._block = self._rng.normal(0.0, 1.0, (BLOCK, width))
             self._row = 0
         row = self._block[self._row]
@@ -56,13 +56,11 @@ class SensorNoise(MeasurementStage):
         z = self._draws(n)
         if self._noisy_q:
             out = np.empty_like(q)
-            self.qn = per_joint(self.qn, q)
-            add_noise(q, z[:n], self.qn, out)
+            add_noise(q, z[:n], per_joint(self.qn, q), out)
             q, z = out, z[n:]
         if self._noisy_v:
             out = np.empty_like(v)
-            self.vn = per_joint(self.vn, v)
-            add_noise(v, z, self.vn, out)
+            add_noise(v, z, per_joint(self.vn, v), out)
             v = out
         return q, v
 

@@ -18,7 +18,7 @@ class Quantisation(MeasurementStage):
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = np.empty_like(q)
-        self.res = res = per_joint(self.res, q)
+        res = per_joint(self.res, q)
         quantise(q, res, out)
         return out, v
 

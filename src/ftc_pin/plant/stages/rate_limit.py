@@ -7,7 +7,7 @@ import numpy as np
 from ..._jit import jit
 from .base import ActuationStage, per_joint
 
-__all__ = ["RateLimit", "rate_limit"]
+__all__ = ["RateLimit", "clip", "rate_limit"]
 
 
 class RateLimit(ActuationStage):
@@ -28,7 +28,7 @@ class RateLimit(ActuationStage):
         prev = u if self._prev is None else self._prev
         out = np.empty_like(u)
         flag = np.empty(u.shape, dtype=bool)
-        self.rate = rate = per_joint(self.rate, u)
+        rate = per_joint(self.rate, u)
         rate_limit(u, prev, rate, out, flag)
         self.flags = {"rate_limited": flag}
         self._prev = out
@@ -37,17 +37,20 @@ class RateLimit(ActuationStage):
 
 @jit
 def rate_limit(u, prev, rate, out, flag):
-    """out = clip(u, prev - rate, prev + rate); flag: the joints it changed (NaN passes)."""
+    """out = np.clip(u, prev - rate, prev + rate); flag: (u < lo) | (u > hi)."""
     for i in range(u.shape[0]):
         lo = prev[i] - rate[i]
         hi = prev[i] + rate[i]
         x = u[i]
-        if x < lo:
-            out[i] = lo
-            flag[i] = True
-        elif x > hi:
-            out[i] = hi
-            flag[i] = True
-        else:
-            out[i] = x
-            flag[i] = False
+        out[i] = clip(x, lo, hi)
+        flag[i] = x < lo or x > hi
+
+
+@jit
+def clip(x, lo, hi):
+    """numpy's clip of one float: min(max(x, lo), hi), a NaN operand first (signed zeros too).
+
+    numpy's float max(a, b) is a if a is NaN, else (a if a > b else b); its min alike.
+    """
+    m = x if (x != x or x > lo) else lo
+    return m if (m != m or m < hi) else hi

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..._jit import jit
 from .base import ActuationStage, per_joint
+from .rate_limit import clip
 
 __all__ = ["Saturation", "saturate"]
 
@@ -26,7 +27,7 @@ class Saturation(ActuationStage):
     def step(self, t: float, u: np.ndarray) -> np.ndarray:
         over = np.empty(u.shape, dtype=bool)
         out = np.empty_like(u)
-        self.limit = limit = per_joint(self.limit, u)
+        limit = per_joint(self.limit, u)
         if saturate(u, limit, out, over):
             u = out
         self.flags = {"saturated": over}
@@ -35,20 +36,16 @@ class Saturation(ActuationStage):
 
 @jit
 def saturate(u, limit, out, over):
-    """out = clip(u, -limit, limit); over: |u| > limit; returns whether any joint is over."""
+    """over = |u| > limit; if any, out = np.clip(u, -limit, limit); returns whether any is over.
+
+    ``out`` may be ``u`` (in place): each joint is read before it is written.
+    """
     found = False
     for i in range(u.shape[0]):
-        x = u[i]
-        lim = limit[i]
-        if x > lim:
-            out[i] = lim
-            over[i] = True
-            found = True
-        elif x < -lim:
-            out[i] = -lim
-            over[i] = True
-            found = True
-        else:
-            out[i] = x
-            over[i] = False
+        o = abs(u[i]) > limit[i]
+        over[i] = o
+        found = found or o
+    if found:
+        for i in range(u.shape[0]):
+            out[i] = clip(u[i], -limit[i], limit[i])
     return found
