@@ -334,19 +334,32 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
         w = r["reproduce"]["wall_s"]
         ok = "yes" if w < 20 else "no"
         out.append(("ftc-pin reproduce (8 runs, 18 figures)", f"{w:.1f} s", "", "", "< 20 s", ok))
-    for name, s in r.get("studies", {}).items():
+    studies = dict(r.get("studies", {}))
+    cap = studies.pop("machine_ceiling", None)
+    if cap is not None:
+        out.append(
+            (
+                "two simulation processes at once vs one alone (the machine's ceiling)",
+                f"{cap['two_processes']:.2f} sim s / s",
+                f"{cap['one_process']:.2f} sim s / s alone",
+                f"{cap['ratio']:.2f}x",
+                "",
+                "",
+            )
+        )
+    for name, s in studies.items():
         out.append(
             (
                 f"{name} on 2 workers vs 1 ({s['simulated_s']:.0f} simulated s)",
                 f"{s['sim_per_wall_2_workers']:.2f} sim s / s",
                 f"{s['sim_per_wall_1_worker']:.2f} sim s / s on 1",
-                f"{s['ratio']:.2f}x",
+                f"{s['ratio']:.2f}x ({s['of_ceiling']:.0%} of the ceiling)",
                 ">= 1.9x",
                 "yes" if s["met"] else "no",
             )
         )
     same = [lp["fused_equals_general"], r["plain_python"]["same"]]
-    same += [s["same_numbers"] for s in r.get("studies", {}).values()]
+    same += [s["same_numbers"] for s in studies.values()]
     out.append(("same numbers: fused/general, numba/Python, 1/2 workers", "", "", "", "", ""))
     out[-1] = (*out[-1][:5], "yes" if all(same) else "NO")
     return out

@@ -114,6 +114,44 @@ for fam in ("CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"):
 """
 
 
+CEILING = """
+import sys, time
+from ftc_pin import AdaptiveDSMC, load_robot, simulate
+from ftc_pin.references import MinimumJerkPath
+from ftc_pin.studies.panda import PANDA_WAYPOINTS
+panda = load_robot("panda")
+ref = MinimumJerkPath(PANDA_WAYPOINTS, 1.0)
+q0, v0, _ = ref.evaluate(0.0)
+def one(seconds):
+    ctrl = AdaptiveDSMC.for_robot(panda, 1e-3, law="per_joint")
+    simulate(panda, ctrl, ref, duration=seconds, dt=1e-3, q0=q0, v0=v0, progress=False)
+one(0.1)
+t0, n = time.perf_counter(), 0
+while time.perf_counter() - t0 < float(sys.argv[1]):
+    one(3.0)
+    n += 1
+print(n * 3.0 / (time.perf_counter() - t0))
+"""
+
+
+def machine_ceiling(seconds: float = 20.0) -> dict:
+    """What two processes can do here: one simulation loop alone, then two at once.
+
+    Two independent, identical processes on two cores share caches, memory bandwidth
+    and (on a virtual machine) the host's cores; their total throughput over one
+    alone is the most any pool of two workers can reach on this machine.
+    """
+
+    def start() -> subprocess.Popen:
+        cmd = [sys.executable, "-c", CEILING, str(seconds)]
+        return subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+
+    alone = float(start().communicate()[0])
+    pair = [start(), start()]
+    both = sum(float(p.communicate()[0]) for p in pair)
+    return {"one_process": alone, "two_processes": both, "ratio": both / alone}
+
+
 def bench_studies(scale: float = 1.0, names=tuple(SCRIPTS)) -> dict:
     """Per study: simulated s per wall s on 1 and 2 workers, their ratio, identical numbers.
 
@@ -121,7 +159,7 @@ def bench_studies(scale: float = 1.0, names=tuple(SCRIPTS)) -> dict:
     kernel: neither measured run pays for a compilation.
     """
     subprocess.run([sys.executable, "-c", WARM], check=True, capture_output=True)
-    out = {}
+    out: dict = {"machine_ceiling": machine_ceiling()}
     for name in names:
         one = run_study(name, 1, scale)
         two = run_study(name, 2, scale)
@@ -134,6 +172,7 @@ def bench_studies(scale: float = 1.0, names=tuple(SCRIPTS)) -> dict:
             "sim_per_wall_1_worker": r1,
             "sim_per_wall_2_workers": r2,
             "ratio": r2 / r1,
+            "of_ceiling": r2 / r1 / out["machine_ceiling"]["ratio"],
             "target": TARGET,
             "met": r2 / r1 >= TARGET,
             "same_numbers": one["numbers"] == two["numbers"],
@@ -147,11 +186,14 @@ def main() -> int:
     ap.add_argument("--studies", default=",".join(SCRIPTS), help="comma-separated")
     args = ap.parse_args()
     res = bench_studies(args.scale, tuple(args.studies.split(",")))
+    cap = res.pop("machine_ceiling")
+    print(f"two processes at once: {cap['ratio']:.2f}x one alone (the machine's ceiling)")
     for name, r in res.items():
         print(
             f"{name:10s} {r['simulated_s']:7.0f} simulated s: 1 worker {r['wall_s_1_worker']:6.1f}"
             f" s, 2 workers {r['wall_s_2_workers']:6.1f} s, ratio {r['ratio']:.2f}"
-            f" (target >= {TARGET}: {'met' if r['met'] else 'not met'}), "
+            f" ({r['of_ceiling']:.0%} of the ceiling; target >= {TARGET}: "
+            f"{'met' if r['met'] else 'not met'}), "
             f"same numbers: {'yes' if r['same_numbers'] else 'NO'}"
         )
     return 0
