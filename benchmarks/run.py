@@ -61,6 +61,7 @@ from ftc_pin import (
 from ftc_pin.active import ObserverCompensated
 from ftc_pin.plant import franka_like, payload_at
 from ftc_pin.plant.engine import PinocchioEngine
+from ftc_pin.plant.stages.lag import lag
 from ftc_pin.references import MinimumJerkPath
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
 
@@ -151,7 +152,11 @@ def bench_loops(rounds: int = 3) -> dict:
             fn()
             best[k] = min(best[k], (time.perf_counter() - t0) / STEPS * 1e6)
     raw = best["tick"] + 4 * best["aba"]
+    u, prev, alpha, out7 = (np.full(7, x) for x in (1.0, 0.5, 0.3, 0.0))
     out = {
+        # one call of a small compiled kernel (the lag stage's) on 7 joints: numba's
+        # dispatch, the floor of every kernel call in a period
+        "kernel_call_us": per_call_us(lambda: lag(u, prev, alpha, out7), 20000),
         "per_step_us": best,
         "raw_pinocchio_us": raw,
         "realistic_ratio": best["realistic"] / raw,
@@ -305,6 +310,9 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
             "",
         )
     )
+    if "kernel_call_us" in lp:
+        k = lp["kernel_call_us"]
+        out.append(("  one call of a small compiled kernel", f"{k:.2f} us", "", "", "", ""))
     if "mujoco" in lp:
         mj = lp["mujoco"]
         b = mj["per_step_us"]
@@ -353,7 +361,8 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
                 f"{name} on 2 workers vs 1 ({s['simulated_s']:.0f} simulated s)",
                 f"{s['sim_per_wall_2_workers']:.2f} sim s / s",
                 f"{s['sim_per_wall_1_worker']:.2f} sim s / s on 1",
-                f"{s['ratio']:.2f}x ({s['of_ceiling']:.0%} of the ceiling)",
+                f"{s['ratio']:.2f}x"
+                + (f" ({s['of_ceiling']:.0%} of the ceiling)" if "of_ceiling" in s else ""),
                 ">= 1.9x",
                 "yes" if s["met"] else "no",
             )
@@ -370,7 +379,11 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="skip the studies (about 15 min)")
     ap.add_argument("--scale", type=float, default=2.0, help="the studies' work (2: ~2 min each)")
     ap.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
+    ap.add_argument("--markdown", help="also write the table as Markdown to this file")
+    ap.add_argument("--from-json", help="print the table of an earlier run's JSON (no timing)")
     args = ap.parse_args()
+    if args.from_json:
+        return report(json.loads(Path(args.from_json).read_text()), args.markdown)
     results: dict = {"machine": machine(), "command": " ".join(sys.argv)}
     results["loops"] = bench_loops()
     results["paper_case"] = bench_paper_case()
@@ -379,6 +392,13 @@ def main() -> int:
     if not args.quick:
         results["studies"] = bench_studies(args.scale)
     Path(args.out).write_text(json.dumps(results, indent=1, default=float) + "\n")
+    report(results, args.markdown)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def report(results: dict, markdown: str | None) -> int:
+    """Print the table (and write it as Markdown)."""
     table = rows(results)
     head = ("measure", "ftc_pin", "baseline (same run)", "ratio", "target", "met")
     widths = [max(len(str(x[i])) for x in (head, *table)) for i in range(6)]
@@ -392,7 +412,10 @@ def main() -> int:
         f"pin {m['packages']['pin']}, numpy {m['packages']['numpy']}, numba "
         f"{m['packages']['numba']}, mujoco {m['packages']['mujoco']}"
     )
-    print(f"wrote {args.out}")
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(str(x) for x in row) + " |" for row in table]
+        Path(markdown).write_text("\n".join(lines) + "\n")
     return 0
 
 
