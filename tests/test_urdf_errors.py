@@ -516,3 +516,35 @@ def test_absurd_masses_give_a_non_finite_mass_matrix_error(tmp_path):
     text = two(tmp_path).read_text().replace('<mass value="1"/>', '<mass value="1e300"/>')
     with pytest.raises(UrdfError, match=r"the mass matrix H\(q\) is not finite.*too large"):
         load_robot(write(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    ("where", "tag", "text"),
+    [
+        # issue 19's reproducers: each second copy was dropped without a word (5 kg for 2.6)
+        (
+            "link",
+            "inertial",
+            '<inertial><mass value="5"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" '
+            'iyz="0"/></inertial>',
+        ),
+        ("inertial", "mass", '<mass value="9"/>'),
+        ("joint", "limit", '<limit lower="-2" upper="2" effort="20" velocity="3"/>'),
+        ("joint", "dynamics", '<dynamics damping="0.5"/>'),
+    ],
+)
+def test_an_element_the_urdf_allows_once_is_refused_twice(tmp_path, where, tag, text):
+    """urdfdom keeps the first copy of a repeated <mass>, <limit>, ... and drops the others."""
+    base = urdf(extra='<dynamics damping="0.1"/>' if tag == "dynamics" else "")
+    marker = {
+        "link": '<link name="l1">',
+        "inertial": '<inertial><origin xyz="0.5 0 0"/>',
+        "joint": '<axis xyz="0 0 1"/>',
+    }[where]
+    assert marker in base
+    p = write(tmp_path, base.replace(marker, marker + text, 1))
+    with pytest.raises(UrdfError, match=rf"has 2 <{tag}> elements in one <{where}>") as info:
+        load_robot(p)
+    msg = str(info.value)
+    assert msg.startswith(f"{p}:") and re.search(r"\.urdf:\d+: (link 'l1'|joint 'j1'): ", msg)
+    load_robot(write(tmp_path, base, "one.urdf"))  # one copy of each loads

@@ -91,6 +91,30 @@ def _parser() -> etree.XMLParser:
     )
 
 
+#: children the URDF allows once: urdfdom (and so Pinocchio) reads the first and drops
+#: the others without a word, so a second <mass> or <limit> would be silently ignored
+ONCE = {
+    "link": ("inertial",),
+    "inertial": ("origin", "mass", "inertia"),
+    "joint": ("origin", "parent", "child", "axis", "limit", "dynamics", "mimic", "calibration",
+              "safety_controller"),
+}  # fmt: skip
+
+
+def _check_once(path: Path, el: etree._Element, what: str) -> None:
+    """Refuse a child that :data:`ONCE` allows once and ``el`` has twice (or more)."""
+    for tag in ONCE[el.tag]:
+        found = el.findall(tag)
+        if len(found) > 1:
+            raise UrdfError(
+                path,
+                f"has {len(found)} <{tag}> elements in one <{el.tag}>; the URDF allows one, and "
+                f"urdfdom would use the first and drop the others silently: keep one",
+                element=what,
+                line=found[1].sourceline,
+            )
+
+
 def _check_joint(
     path: Path,
     joint: etree._Element,
@@ -102,6 +126,7 @@ def _check_joint(
     if not name:
         raise UrdfError(path, "has no name attribute", element="<joint>", line=joint.sourceline)
     what = f"joint {name!r}"
+    _check_once(path, joint, what)
     jtype = joint.get("type")
     if jtype not in SUPPORTED_JOINT_TYPES:
         raise UnsupportedJointError(
@@ -290,6 +315,9 @@ def check_urdf(path: str | Path, locked: Iterable[str] = ()) -> UrdfSummary:
             )
         links.add(name)
         link_lines[name] = link.sourceline
+        _check_once(path, link, f"link {name!r}")
+        for inertial in link.findall("inertial"):
+            _check_once(path, inertial, f"link {name!r}")
     if not links:
         raise UrdfError(path, "has no <link>; expected at least one", line=root.sourceline)
     n_movable = sum(j.get("type") in _MOVABLE_TYPES for j in root.findall("joint"))
