@@ -12,7 +12,7 @@ the same numbers: the same trials, the same rows.
 
 The work grows with ``--scale`` (trials, robots, fault onsets): at ``--scale 2``
 one worker needs about two minutes per study. The fixed cost of a pool (the
-workers start, import ftc_pin and load their compiled kernels: about 3 s) is then
+workers start, import ftc_pin and load their compiled kernels: a few seconds) is then
 a few percent; it is what a short study loses.
 """
 
