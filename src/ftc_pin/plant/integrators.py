@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 
 from .._jit import jit
+from ..robot.terms import sign
 
 __all__ = ["INTEGRATORS", "Integrator", "Stepper", "joint_input", "stage_input"]
 
@@ -53,21 +54,25 @@ def _sin(x):
 
 
 @jit
-def joint_input(tau, v, amp, damping, coulomb, friction, u):
-    """u = tau + amp sin(v) (amp >= 0; amp < 0: no disturbance) - (damping v + coulomb sgn v).
+def _input(tau, v, amp, damping, coulomb, friction):
+    """One joint's tau + amp sin(v) (amp < 0: none) - (damping v + coulomb sgn v) (if friction).
 
-    ``friction`` False leaves the friction out. The order of the operations is the
-    general path's: ``(tau + amp * sin(v)) - (damping * v + coulomb * sign(v))``.
+    The order of the operations is the general path's:
+    ``(tau + amp * sin(v)) - (damping * v + coulomb * sign(v))``.
     """
+    x = tau
+    if amp >= 0.0:
+        x = x + amp * _sin(v)
+    if friction:
+        x = x - (damping * v + coulomb * sign(v))
+    return x
+
+
+@jit
+def joint_input(tau, v, amp, damping, coulomb, friction, u):
+    """u = tau + amp sin(v) - (damping v + coulomb sgn v), per joint (:func:`_input`)."""
     for i in range(v.shape[0]):
-        x = tau[i]
-        if amp >= 0.0:
-            x = x + amp * _sin(v[i])
-        if friction:
-            vi = v[i]
-            sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
-            x = x - (damping[i] * vi + coulomb[i] * sgn)
-        u[i] = x
+        u[i] = _input(tau[i], v[i], amp, damping[i], coulomb[i], friction)
 
 
 @jit
@@ -77,13 +82,7 @@ def stage_input(q, v, vk, ak, c, q_out, v_out, tau, amp, damping, coulomb, frict
         q_out[i] = q[i] + c * vk[i]
         vi = v[i] + c * ak[i]
         v_out[i] = vi
-        x = tau[i]
-        if amp >= 0.0:
-            x = x + amp * _sin(vi)
-        if friction:
-            sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
-            x = x - (damping[i] * vi + coulomb[i] * sgn)
-        u[i] = x
+        u[i] = _input(tau[i], vi, amp, damping[i], coulomb[i], friction)
 
 
 @jit

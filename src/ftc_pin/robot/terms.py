@@ -78,9 +78,13 @@ _minv = pin.computeMinverse
 
 
 @jit
+def sign(x):
+    """numpy's sign of one float: -1, 0 (for either zero) or 1, and NaN for NaN."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))
+
+
+@jit
 def friction(v, damping, coulomb, out):
     """out = damping v + coulomb sgn(v): :meth:`~ftc_pin.Robot.friction`, same operations."""
     for i in range(v.shape[0]):
-        vi = v[i]
-        sgn = 1.0 if vi > 0.0 else (-1.0 if vi < 0.0 else (0.0 if vi == 0.0 else vi))
-        out[i] = damping[i] * vi + coulomb[i] * sgn
+        out[i] = damping[i] * v[i] + coulomb[i] * sign(v[i])
