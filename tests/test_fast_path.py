@@ -20,9 +20,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from ftc_pin import DimensionError, SinusoidalVelocityDisturbance
+from ftc_pin import DimensionError, DisturbanceSum, SigmoidFriction, SinusoidalVelocityDisturbance
 from ftc_pin._jit import python_function
 from ftc_pin.diagnosis.observer import MomentumObserver
+from ftc_pin.disturbances import GAZ_2019_PANDA_FRICTION
 from ftc_pin.plant import PlantChange, franka_like, make_plant
 from ftc_pin.plant.engine import PinocchioEngine
 from ftc_pin.plant.integrators import joint_input, stage_input
@@ -50,6 +51,14 @@ def vectors(rng, n=16, special=0.5):
 def same(a, b):
     a, b = np.asarray(a), np.asarray(b)
     return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def same_but_nan_payload(a, b):
+    """The same bits, except which NaN: with two NaN operands, which one an add returns
+    is not specified (a compiler may swap a commutative operation's operands)."""
+    a, b = np.asarray(a), np.asarray(b)
+    na, nb = np.isnan(a), np.isnan(b)
+    return bool(np.array_equal(na, nb)) and same(a[~na], b[~nb])
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -106,6 +115,9 @@ def test_the_c_library_sine_is_numpys_here():
     assert same(np.sin(x), np.array([math.sin(t) for t in x]))
 
 
+NO_SIG = np.zeros((4, 9))
+
+
 @pytest.mark.parametrize("seed", range(5))
 @np.errstate(all="ignore")  # sin(inf) is NaN in both paths
 def test_friction_and_joint_input_equal_the_general_path(seed):
@@ -124,12 +136,12 @@ def test_friction_and_joint_input_equal_the_general_path(seed):
                 u = u - F
             for kernel in (joint_input, python_function(joint_input)):
                 out = np.empty(9)
-                kernel(tau, v, amp, d, c, fr, out)
+                kernel(tau, v, amp, NO_SIG, False, d, c, fr, out)
                 assert same(out, u)
             q, vk, ak = rng.normal(size=9), rng.normal(size=9), rng.normal(size=9)
             for kernel in (stage_input, python_function(stage_input)):
                 qo, vo, out = np.empty(9), np.empty(9), np.empty(9)
-                kernel(q, v, vk, ak, 0.3, qo, vo, tau, amp, d, c, fr, out)
+                kernel(q, v, vk, ak, 0.3, qo, vo, tau, amp, NO_SIG, False, d, c, fr, out)
                 v_stage = v + 0.3 * ak
                 ref = tau + amp * np.sin(v_stage) if amp >= 0 else tau.copy()
                 if fr:
@@ -137,8 +149,55 @@ def test_friction_and_joint_input_equal_the_general_path(seed):
                 assert same(qo, q + 0.3 * vk) and same(vo, v_stage) and same(out, ref)
 
 
+@pytest.mark.parametrize("seed", range(3))
+@np.errstate(all="ignore")
+def test_sigmoid_friction_input_equals_the_general_path(seed):
+    """The fused input with the sigmoid friction is the DisturbanceSum's, bit for bit."""
+    rng = np.random.default_rng(seed)
+    v, tau = vectors(rng, 9), vectors(rng, 9, 0.2)
+    fric = SigmoidFriction(
+        rng.uniform(0, 1.5, 9), rng.uniform(1, 20, 9), rng.uniform(-0.05, 0.05, 9)
+    )
+    p1, p2, p3, c0 = fric._p
+    sig = np.array([p1, p2, p3, c0])
+    d, c = np.abs(rng.normal(size=9)), np.abs(rng.normal(size=9))
+    for amp, dist in (
+        (-1.0, fric),
+        (0.2, DisturbanceSum((fric, SinusoidalVelocityDisturbance(0.2)))),
+    ):
+        for fr in (False, True):
+            u = tau + dist(0.0, v, v)
+            if fr:
+                u = u - (d * v + c * np.sign(v))
+            for kernel in (joint_input, python_function(joint_input)):
+                out = np.empty(9)
+                kernel(tau, v, amp, sig, True, d, c, fr, out)
+                assert same_but_nan_payload(out, u)
+
+
+def test_sigmoid_friction_is_the_published_model():
+    """Gaz et al. 2019: zero at rest, phi_1 - its rest value far forward, odd about -phi_3."""
+    f = SigmoidFriction.panda()
+    p1, p2, p3 = (np.array(x) for x in GAZ_2019_PANDA_FRICTION)
+    assert np.all(f.torque(np.zeros(7)) == 0.0)
+    c = p1 / (1 + np.exp(-p2 * p3))
+    assert np.allclose(f.torque(np.full(7, 50.0)), p1 - c)
+    assert np.allclose(f.torque(np.full(7, -50.0)), -c)
+    v = np.linspace(-1, 1, 7)
+    assert np.allclose(f.torque(v), p1 / (1 + np.exp(-p2 * (v + p3))) - c, rtol=1e-14)
+    assert np.all(f(0.0, v, v) == -f.torque(v))  # the plant feels a drag
+
+
 @pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
-@pytest.mark.parametrize("disturbance", [None, SinusoidalVelocityDisturbance(0.3)])
+@pytest.mark.parametrize(
+    "disturbance",
+    [
+        None,
+        SinusoidalVelocityDisturbance(0.3),
+        SigmoidFriction.panda(),
+        DisturbanceSum((SigmoidFriction.panda(), SinusoidalVelocityDisturbance(0.2))),
+    ],
+)
 def test_fused_engine_equals_the_general_path(panda, integrator, disturbance):
     rng = np.random.default_rng(7)
     plant = make_plant(panda, PlantChange(damping=0.5, coulomb=0.2))  # friction on every joint

@@ -29,7 +29,7 @@ from ftc_pin.analysis.feasibility import check_feasible, required_torque
 from ftc_pin.analysis.stats import bootstrap
 from ftc_pin.control.workspace import design, workspace_stats
 from ftc_pin.robot.data import example_robot_data_dir
-from ftc_pin.studies.benchmark.cases import cases
+from ftc_pin.studies.benchmark.cases import cases, model_of
 
 DT = 1e-3
 KINDS = [
@@ -206,16 +206,17 @@ def test_observer_compensation_restores_the_nominal_torque_after_a_loss(two_link
 
 
 def test_benchmark_training_and_test_sets_are_disjoint():
+    """Disjoint in every coordinate a tuner could overfit: path, payload, spread, factor,
+    onset and noise seed (the joints overlap on purpose: the test faults every joint)."""
     for robot in ("two_link", "panda"):
         train = cases(robot, "ideal", "train")
         test = cases(robot, "ideal", "test")
-        key = lambda c: (c.joint, c.factor, c.onset, c.seed)  # noqa: E731
-        assert not {key(c) for c in train} & {key(c) for c in test}
-        assert {c.factor for c in train if c.joint is not None}.isdisjoint(
-            {c.factor for c in test if c.joint is not None}
-        )
-        assert {c.seed for c in train}.isdisjoint({c.seed for c in test})
-        if robot == "panda":
-            assert {c.joint for c in train if c.joint is not None}.isdisjoint(
-                {c.joint for c in test if c.joint is not None}
-            )
+        for coord in ("path", "seed"):
+            assert {getattr(c, coord) for c in train}.isdisjoint(
+                {getattr(c, coord) for c in test}
+            ), coord
+        for coord in ("factor", "onset"):
+            assert {getattr(c, coord) for c in train if c.joint is not None}.isdisjoint(
+                {getattr(c, coord) for c in test if c.joint is not None}
+            ), coord
+        assert {c.joint for c in test if c.joint is not None} == set(range(model_of(robot).nv))

@@ -274,7 +274,15 @@ def test_report_does_not_count_stale_rows(done, tmp_path):
 
 # ------------------------------------------------------------------ the benchmark
 def _args(**kw):
-    base = dict(robots=["two_link"], untuned_robots=None, plants=["ideal"], controllers=None)
+    base = dict(
+        robots=["two_link"],
+        untuned_robots=None,
+        plants=["ideal"],
+        controllers=None,
+        transfer_plants=[],
+        untuned=False,
+        no_fragile=False,
+    )
     base.update(kw)
     return argparse.Namespace(**base)
 
@@ -287,7 +295,7 @@ def test_benchmark_held_out_rows_prove_where_they_come_from(tmp_path):
     bench_command._check_held_out(tmp_path, plan)  # current: accepted
     with pytest.raises(FtcPinError, match=r"computed for another plan.*rerun without"):
         bench_command._check_held_out(
-            tmp_path, bench_command._held_out_plan(_args(plants=["realistic"]), presets)
+            tmp_path, bench_command._held_out_plan(_args(plants=["faithful"]), presets)
         )
     csv = tmp_path / "held_out.csv"
     csv.write_text(csv.read_text().replace("True", "False"))

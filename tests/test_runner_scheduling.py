@@ -84,7 +84,7 @@ def test_a_tuning_on_two_workers_gives_the_trials_of_one(tmp_path):
         )
         trials = {
             p.relative_to(out).as_posix(): json.loads(p.read_text())
-            for p in sorted(out.glob("*/*/*.json"))
+            for p in sorted(out.glob("*/*/seed*/*.json"))
         }
         docs[workers] = (
             [(p["controller"], p["params"], p["cost"]) for p in doc["presets"]],

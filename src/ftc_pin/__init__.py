@@ -44,7 +44,13 @@ from .control.pid import ComputedTorquePID, PIDGains
 from .control.supertwisting import STAGains, SuperTwistingSMC
 from .diagnosis.detect import Diagnosis, diagnose
 from .diagnosis.observer import MomentumObserver
-from .disturbances import Disturbance, FunctionDisturbance, SinusoidalVelocityDisturbance
+from .disturbances import (
+    Disturbance,
+    DisturbanceSum,
+    FunctionDisturbance,
+    SigmoidFriction,
+    SinusoidalVelocityDisturbance,
+)
 from .exceptions import (
     CampaignError,
     DimensionError,
@@ -96,6 +102,7 @@ __all__ = [
     "DSMCOptions",
     "DimensionError",
     "Disturbance",
+    "DisturbanceSum",
     "DivergenceError",
     "FaultError",
     "FixedDSMC",
@@ -119,6 +126,7 @@ __all__ = [
     "Schedule",
     "SimulationResult",
     "Sinusoid",
+    "SigmoidFriction",
     "SinusoidalVelocityDisturbance",
     "SlidingModeControl",
     "Step",

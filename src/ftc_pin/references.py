@@ -11,6 +11,7 @@ import numpy as np
 from .exceptions import FaultError
 
 __all__ = [
+    "FadeOut",
     "MinimumJerk",
     "MinimumJerkPath",
     "Reference",
@@ -314,6 +315,79 @@ class Tabulated(Reference):
     @property
     def period(self) -> float | None:
         return self._period
+
+
+@dataclass(frozen=True, init=False)
+class FadeOut(Reference):
+    """A moving reference brought smoothly to rest: ``c + s(t) (r(t) - c)``.
+
+    ``s`` is 1 until ``start``, falls to 0 as a quintic (minimum-jerk) blend over
+    ``duration`` and stays 0 after: the arm moves with ``reference`` (for example
+    a :class:`Sinusoid` about ``center``) until ``start``, then comes to rest at
+    ``center`` with continuous velocity and acceleration, and holds it.
+
+    Args:
+        reference: the moving reference r(t).
+        center: the rest position c [rad] per joint (or one value).
+        start: when the fade begins [s] (the motion at full amplitude ends).
+        duration: how long the fade takes [s], > 0.
+
+    Attributes:
+        rest_from: ``start + duration``, from when q_d is constant.
+    """
+
+    reference: Reference
+    center: np.ndarray
+    start: float
+    duration: float
+    n: int
+
+    def __init__(
+        self,
+        reference: Reference,
+        center: float | Sequence[float],
+        start: float,
+        duration: float,
+    ) -> None:
+        if not isinstance(reference, Reference):
+            raise FaultError(f"FadeOut reference = {reference!r}: expected a Reference")
+        c = _vec("center", center, reference.n)
+        c = np.broadcast_to(c, (reference.n,)).copy()
+        c.setflags(write=False)
+        for name, x, lo in (("start", start, 0.0), ("duration", duration, 0.0)):
+            if not _is_real(x) or not math.isfinite(float(x)) or float(x) < lo:
+                raise FaultError(f"FadeOut {name} = {x!r}: expected a finite time >= 0 s")
+        if float(duration) <= 0:
+            raise FaultError(f"FadeOut duration = {duration!r}: expected a time > 0 s")
+        object.__setattr__(self, "reference", reference)
+        object.__setattr__(self, "center", c)
+        object.__setattr__(self, "start", float(start))
+        object.__setattr__(self, "duration", float(duration))
+        object.__setattr__(self, "n", reference.n)
+
+    @property
+    def rest_from(self) -> float:
+        return self.start + self.duration
+
+    def _blend(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        T = self.duration
+        tau = np.clip((t - self.start) / T, 0.0, 1.0)
+        inside = (t > self.start) & (t < self.start + T)
+        s = 1.0 - tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        ds = np.where(inside, -30.0 * tau**2 * (1.0 - tau) ** 2 / T, 0.0)
+        dds = np.where(inside, -60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T), 0.0)
+        return s, ds, dds
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        r, dr, ddr = self.reference.sample(t)
+        s, ds, dds = (x[:, None] for x in self._blend(t))
+        d = r - self.center
+        return self.center + s * d, ds * d + s * dr, dds * d + 2.0 * ds * dr + s * ddr
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, a = self.sample(np.array([float(t)]))
+        return q[0], v[0], a[0]
 
 
 def check_reference_limits(

@@ -17,8 +17,9 @@ margin, at every sample:
   if the healthy arm is.
 
 ``margin`` (default 0.8) leaves 20 % of the remaining effort for feedback.
-The oracle ignores the disturbance (bounded and small by construction in the
-studies) and the actuators' rate limit, so it is necessary, not sufficient.
+With ``disturbance`` given (a known plant friction or external torque
+tau_d(t, q, v)), the drive must also cancel it: tau_need - tau_d(t, q_d, q_d').
+The oracle ignores the actuators' rate limit, so it is necessary, not sufficient.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..disturbances import Disturbance
 from ..exceptions import GainError
 from ..faults.actuator import (
     ActuatorFault,
@@ -41,14 +43,19 @@ from ..robot.model import Robot
 __all__ = ["Feasibility", "check_feasible", "required_torque"]
 
 
-def required_torque(plant: Robot, reference: Reference, t: np.ndarray) -> np.ndarray:
-    """tau_need(t) = RNEA(q_d, q_d', q_d'') + F(q_d') on the plant [N m], shape (len(t), nv)."""
-    qd, vd, ad = reference.sample(np.asarray(t, dtype=float))
+def required_torque(
+    plant: Robot, reference: Reference, t: np.ndarray, disturbance: Disturbance | None = None
+) -> np.ndarray:
+    """tau_need(t) = RNEA(q_d, q_d', q_d'') + F(q_d') - tau_d on the plant [N m], (len(t), nv)."""
+    t = np.asarray(t, dtype=float)
+    qd, vd, ad = reference.sample(t)
     out = np.empty_like(qd)
     for k in range(len(out)):
         out[k] = plant.rnea(qd[k], vd[k], ad[k])
         if plant.has_friction:
             out[k] += plant.friction(vd[k])
+        if disturbance is not None:
+            out[k] -= disturbance(float(t[k]), qd[k], vd[k])
     return out
 
 
@@ -76,6 +83,7 @@ def check_feasible(
     dt: float = 1e-2,
     margin: float = 0.8,
     tolerance: float = 1e-3,
+    disturbance: Disturbance | None = None,
 ) -> Feasibility:
     """Whether ``faults`` leave the reference physically trackable by ``plant`` (module doc).
 
@@ -87,11 +95,12 @@ def check_feasible(
         dt: sampling step of the check [s].
         margin: fraction of the remaining effort the reference may use.
         tolerance: [N m] for a stuck actuator, [rad] for a locked joint.
+        disturbance: a torque the plant feels that the drive must cancel (module docstring).
     """
     if not 0.0 < margin <= 1.0:
         raise GainError("margin", margin, "a fraction in (0, 1]")
     t = np.arange(0.0, float(duration) + 0.5 * dt, dt)
-    need = required_torque(plant, reference, t)
+    need = required_torque(plant, reference, t, disturbance)
     lim = plant.effort_limit
     worst = 0.0
     for f in faults:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..disturbances import Disturbance
 from ..exceptions import DivergenceError, FaultError, FtcPinError, GainError
@@ -100,6 +101,11 @@ class SimulatedRobot(RobotBackend):
         integrator, substeps, engine: the plant engine's settings.
         actuators, sensors: the drive and sensor stages (default: ideal).
         max_velocity: ||v|| above which the run counts as diverged [rad/s].
+        robot_gravity: the robot adds gravity to the wire command itself, as a
+            Franka does: g(q) of ``robot`` (its own model, not the plant's) at
+            the measured position, so that the loop sends the controller's
+            torque minus it (:attr:`Measurement.tau_robot`) and the command
+            filter and the reflexes see the wire torque, as on the robot.
         actuation_stages, measurement_stages: stages of your own
             (:mod:`ftc_pin.plant.stages`), run after the built-in ones of each path;
             the flags a stage records reach the result (``extras`` for a new name).
@@ -125,6 +131,7 @@ class SimulatedRobot(RobotBackend):
         actuators: Actuators | None = None,
         sensors: Sensors | None = None,
         max_velocity: float | None = None,
+        robot_gravity: bool = False,
         actuation_stages: Sequence[ActuationStage] = (),
         measurement_stages: Sequence[MeasurementStage] = (),
     ) -> None:
@@ -201,6 +208,12 @@ class SimulatedRobot(RobotBackend):
         self.measurement = tuple(measured)
         #: whether read() returns the true state itself (ideal sensors, no sensor fault)
         self.measures_truth = not self.measurement
+        if not isinstance(robot_gravity, bool):
+            raise GainError("robot_gravity", robot_gravity, "True or False")
+        #: whether the robot adds its own model's gravity to the wire command
+        self.robot_gravity = robot_gravity
+        self._G = np.zeros((steps + 1, n)) if robot_gravity else None
+        self._gdata = robot.model.createData()  # the robot's own model, its own data
         self.engine = _make_engine(engine, plant, disturbance, substeps, integrator)
         if isinstance(self.engine, PinocchioEngine):
             self.engine.check_step(self._q0, dt)
@@ -248,11 +261,19 @@ class SimulatedRobot(RobotBackend):
             q, v = q.copy(), v.copy()
             for st in self.measurement:
                 q, v = st.step(tk, q, v)
+        if self._G is not None:
+            g = pin.computeGeneralizedGravity(
+                self.robot.model, self._gdata, self.robot.configuration(q)
+            ).copy()
+            self._G[k] = g
+            return Measurement(k, tk, q, v, tau_robot=g)
         return Measurement(k, tk, q, v)
 
     def write(self, tau: np.ndarray, *, last: bool = False) -> None:
         k = self._k
         tk = k * self.dt
+        if self._G is not None:
+            tau = tau + self._G[k]  # the robot adds its gravity to what arrived
         tau_a = tau
         for st in self.actuation:
             tau_a = st.step(tk, tau_a)

@@ -17,7 +17,12 @@ from abc import ABC, abstractmethod
 import numpy as np
 import pinocchio as pin
 
-from ..disturbances import Disturbance, SinusoidalVelocityDisturbance
+from ..disturbances import (
+    Disturbance,
+    DisturbanceSum,
+    SigmoidFriction,
+    SinusoidalVelocityDisturbance,
+)
 from ..exceptions import DimensionError, GainError
 from ..robot.model import Robot
 from .integrators import (
@@ -140,12 +145,27 @@ class PinocchioEngine(Engine):
         self._stepper = Stepper(integrator, robot.nv)
         self._model = robot.model
         self._data = robot.model.createData()
-        # the fused path: no continuous joint, and no disturbance or the paper's A sin(v)
+        # the fused path: no continuous joint, and no disturbance, the paper's A sin(v), a
+        # sigmoid friction, or the sum of the two in that order
         dist = disturbance
-        self._fused = not robot._continuous and (
-            dist is None or type(dist) is SinusoidalVelocityDisturbance
+        parts = dist.parts if type(dist) is DisturbanceSum else (dist,)
+        kinds = tuple(type(p) for p in parts)
+        sine = next((p for p in parts if type(p) is SinusoidalVelocityDisturbance), None)
+        fric = next((p for p in parts if type(p) is SigmoidFriction), None)
+        self._fused = not robot._continuous and kinds in (
+            (type(None),),
+            (SinusoidalVelocityDisturbance,),
+            (SigmoidFriction,),
+            (SigmoidFriction, SinusoidalVelocityDisturbance),
         )
-        self._amp = -1.0 if dist is None else float(getattr(dist, "amplitude", -1.0))
+        if fric is not None and len(fric.phi1) != robot.nv:
+            self._fused = False  # the general path says what is wrong
+        self._amp = -1.0 if sine is None else float(sine.amplitude)
+        self._has_sig = fric is not None
+        self._sig = np.zeros((4, robot.nv))
+        if fric is not None and self._fused:
+            p1, p2, p3, c = fric._p  # type: ignore[attr-defined]
+            self._sig = np.ascontiguousarray(np.array([p1, p2, p3, c]))
         self._fused_for = dist  # another disturbance set later takes the general path
         self._friction = bool(robot.has_friction)
         self._damping = np.ascontiguousarray(robot.damping, dtype=float)
@@ -217,23 +237,24 @@ class PinocchioEngine(Engine):
         """
         model, data = self._model, self._data
         amp, d, c, fr = self._amp, self._damping, self._coulomb, self._friction
+        sig, hs = self._sig, self._has_sig
         u, q2, v2, q3, v3, q4, v4 = self._buf
         aba = pin.aba
         h = dt / self.substeps
         for _ in range(self.substeps):
             q_out = np.empty_like(q)
             v_out = np.empty_like(v)
-            joint_input(tau, v, amp, d, c, fr, u)
+            joint_input(tau, v, amp, sig, hs, d, c, fr, u)
             a1 = aba(model, data, q, v, u)
             if self.integrator != "rk4":
                 _euler(q, v, a1, h, q_out, v_out)
             else:
                 h2 = 0.5 * h
-                stage_input(q, v, v, a1, h2, q2, v2, tau, amp, d, c, fr, u)
+                stage_input(q, v, v, a1, h2, q2, v2, tau, amp, sig, hs, d, c, fr, u)
                 a2 = aba(model, data, q2, v2, u)
-                stage_input(q, v, v2, a2, h2, q3, v3, tau, amp, d, c, fr, u)
+                stage_input(q, v, v2, a2, h2, q3, v3, tau, amp, sig, hs, d, c, fr, u)
                 a3 = aba(model, data, q3, v3, u)
-                stage_input(q, v, v3, a3, h, q4, v4, tau, amp, d, c, fr, u)
+                stage_input(q, v, v3, a3, h, q4, v4, tau, amp, sig, hs, d, c, fr, u)
                 a4 = aba(model, data, q4, v4, u)
                 _combine(q, v, v2, v3, v4, a1, a2, a3, a4, h / 6.0, q_out, v_out)
             q, v = q_out, v_out

@@ -6,14 +6,16 @@ compiled by numba where it is installed and plain Python otherwise
 (:mod:`ftc_pin._jit`), so there is one implementation whichever runs.
 
 :func:`joint_input` and :func:`stage_input` are the plant engine's fused path
-(:class:`~ftc_pin.plant.engine.PinocchioEngine`): the torque that enters ABA,
-tau + A sin(v) - (d v + c sgn v), computed in the same kernel as the RK4 stage
-that needs it, with the same operations in the same order as the general path
-(a disturbance object and :meth:`~ftc_pin.Robot.friction`). The sine is the C
-library's, compiled or not; the general path's is numpy's. The two agree bit for
-bit where numpy's float64 sine is the C library's (``tests/test_fast_path.py``
-checks it on this machine); a numpy whose SIMD sine differs by an ulp
-(numpy/numpy#23523, on some AVX-512 builds) would make the paths differ by as much.
+(:class:`~ftc_pin.plant.engine.PinocchioEngine`): the torque that enters ABA, tau +
+(-tau_f(v) + A sin(v)) - (d v + c sgn v) (tau_f: the sigmoid friction of
+:class:`~ftc_pin.SigmoidFriction`, when the plant has it), computed in the same
+kernel as the RK4 stage that needs it, with the same operations in the same order as
+the general path (a disturbance object and :meth:`~ftc_pin.Robot.friction`). The
+sine is the C library's, compiled or not; the general path's is numpy's. The two
+agree bit for bit where numpy's float64 sine is the C library's
+(``tests/test_fast_path.py`` checks it on this machine); a numpy whose SIMD sine
+differs by an ulp (numpy/numpy#23523, on some AVX-512 builds) would make the paths
+differ by as much.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from typing import Literal
 import numpy as np
 
 from .._jit import jit
+from ..disturbances import sigmoid
 from ..robot.terms import sign
 
 __all__ = ["INTEGRATORS", "Integrator", "Stepper", "joint_input", "stage_input"]
@@ -54,14 +57,22 @@ def _sin(x):
 
 
 @jit
-def _input(tau, v, amp, damping, coulomb, friction):
-    """One joint's tau + amp sin(v) (amp < 0: none) - (damping v + coulomb sgn v) (if friction).
+def _input(tau, v, amp, sig, i, has_sig, damping, coulomb, friction):
+    """Joint i's tau + (-tau_f(v) + amp sin(v)) - (damping v + coulomb sgn v).
 
-    The order of the operations is the general path's:
-    ``(tau + amp * sin(v)) - (damping * v + coulomb * sign(v))``.
+    amp < 0: no sine; ``has_sig``: the sigmoid friction tau_f with the parameters
+    ``sig[:, i]`` (phi_1, phi_2, phi_3, its value at rest); ``friction``: the
+    URDF's. The order of the operations is the general path's: a
+    :class:`~ftc_pin.DisturbanceSum` of the friction and the sine, added to tau,
+    then ``- (damping * v + coulomb * sign(v))``.
     """
     x = tau
-    if amp >= 0.0:
+    if has_sig:
+        d = -sigmoid(v, sig[0, i], sig[1, i], sig[2, i], sig[3, i])
+        if amp >= 0.0:
+            d = d + amp * _sin(v)
+        x = x + d
+    elif amp >= 0.0:
         x = x + amp * _sin(v)
     if friction:
         x = x - (damping * v + coulomb * sign(v))
@@ -69,20 +80,22 @@ def _input(tau, v, amp, damping, coulomb, friction):
 
 
 @jit
-def joint_input(tau, v, amp, damping, coulomb, friction, u):
-    """u = tau + amp sin(v) - (damping v + coulomb sgn v), per joint (:func:`_input`)."""
+def joint_input(tau, v, amp, sig, has_sig, damping, coulomb, friction, u):
+    """u = the joint input of :func:`_input`, per joint."""
     for i in range(v.shape[0]):
-        u[i] = _input(tau[i], v[i], amp, damping[i], coulomb[i], friction)
+        u[i] = _input(tau[i], v[i], amp, sig, i, has_sig, damping[i], coulomb[i], friction)
 
 
 @jit
-def stage_input(q, v, vk, ak, c, q_out, v_out, tau, amp, damping, coulomb, friction, u):
+def stage_input(
+    q, v, vk, ak, c, q_out, v_out, tau, amp, sig, has_sig, damping, coulomb, friction, u
+):
     """One RK4 stage (:func:`_stage`) and the joint input at its velocity (:func:`joint_input`)."""
     for i in range(q.shape[0]):
         q_out[i] = q[i] + c * vk[i]
         vi = v[i] + c * ak[i]
         v_out[i] = vi
-        u[i] = _input(tau[i], vi, amp, damping[i], coulomb[i], friction)
+        u[i] = _input(tau[i], vi, amp, sig, i, has_sig, damping[i], coulomb[i], friction)
 
 
 @jit

@@ -86,8 +86,10 @@ FRANKA_SOURCES = (
     "motor lag 1 ms: assumed (a torque bandwidth of about 160 Hz)",
     "position noise 2e-5 rad (1 sigma) and resolution 2 pi / 2^19 rad (1.2e-5 rad): assumed, "
     "of the order of a 19-bit absolute encoder read through a 1 kHz interface",
-    "velocity: finite difference of the measured positions, low-passed at 100 Hz: assumed, "
-    "100 Hz being libfranka's default cutoff (kDefaultCutoffFrequency)",
+    "velocity: finite difference of the measured positions, low-passed at 100 Hz: an "
+    "assumption of a driver that differentiates (a Franka reports its own dq; libfranka's "
+    "kDefaultCutoffFrequency = 100 Hz filters the torque command, not the velocity: "
+    "SafetyLimits.franka() and the benchmark's faithful plant model that)",
 )
 
 

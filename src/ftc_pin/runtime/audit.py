@@ -29,6 +29,8 @@ def audit(
     lim = layer.limits
     trips: list[Trip] = []
     N, n = tau.shape
+    if layer.gain != 1.0:  # what libfranka's low-pass would have made of the wire command
+        tau = _lowpass(tau, layer.held, layer.gain)
 
     def first(rule: str, mask: np.ndarray, values: np.ndarray, limit: np.ndarray, why):
         rows = np.flatnonzero(mask.any(axis=1))
@@ -119,7 +121,7 @@ def audit(
                 layer.max_step / layer.dt,
                 lambda x, L: f"{abs(x):.3g} N m/s > {L:.3g} N m/s",
             )
-        else:
+        elif lim.chatter_periods is not None:
             any_row = rate.any(axis=1)
             k, count = _first_window(any_row, lim.chatter_periods, layer.chatter_need)
             if k >= 0:
@@ -137,6 +139,16 @@ def audit(
                     )
                 )
     return SafetyReport(lim.mode, lim, _first_of_each(trips), rate, clip, False)
+
+
+def _lowpass(tau: np.ndarray, held: np.ndarray | None, gain: float) -> np.ndarray:
+    """libfranka's lowpassFilter along a run, as :meth:`SafetyLayer.filter` applies it."""
+    out = np.empty_like(tau)
+    last = held
+    for k in range(tau.shape[0]):
+        out[k] = tau[k] if last is None else gain * tau[k] + (1.0 - gain) * last
+        last = out[k]
+    return out
 
 
 def _first_window(mask: np.ndarray, window: int, need: int) -> tuple[int, int]:

@@ -12,6 +12,13 @@ and the arm's URDF:
   With ``"limit"``, a command rate-limited in at least ``chatter_fraction`` of
   the last ``chatter_periods`` periods is a chattering controller (or one that
   asks for more than the drive can give, for that long): the layer stops it;
+- **command filter**: libfranka's ``lowpassFilter`` (``src/lowpass_filter.cpp``)
+  on each joint's command, ``y = g u + (1 - g) y_last`` with
+  ``g = dt / (dt + 1 / (2 pi f_c))`` and ``y_last`` the last command that left,
+  applied first, as libfranka's callback ``Robot::control`` does at its default
+  ``kDefaultCutoffFrequency`` = 100 Hz (``src/control_loop.cpp``; pylibfranka's
+  ``start_torque_control`` filters nothing, so on a robot this is where it
+  happens). ``cutoff_frequency=None`` (default) leaves the command unfiltered;
 - **torque range**: the URDF effort limits (``"clip"`` or ``"stop"``);
 - **joint positions**: a stop ``position_margin`` [rad] inside the URDF limits;
 - **joint velocities**: a stop above ``velocity_fraction`` of the URDF limits;
@@ -32,7 +39,7 @@ whole recorded run at once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -40,8 +47,10 @@ import numpy as np
 from ..exceptions import GainError
 from ..robot.model import Robot
 from . import safety_kernels as _kernels
+from .safety_report import SafetyReport, Trip, _first_of_each
 
 __all__ = [
+    "KDEFAULT_CUTOFF_FREQUENCY",
     "KMAX_TORQUE_RATE",
     "MAX_CHATTER_PERIODS",
     "MAX_WATCHDOG_PERIODS",
@@ -57,6 +66,9 @@ KMAX_TORQUE_RATE = 1000.0
 #: the longest chatter window [periods] (1000 s at 1 kHz); the layer keeps one flag (a byte)
 #: per period
 MAX_CHATTER_PERIODS = 1_000_000
+
+#: libfranka's ``kDefaultCutoffFrequency`` [Hz] of its command low-pass
+KDEFAULT_CUTOFF_FREQUENCY = 100.0
 
 #: the longest watchdog gap [periods] (10 s at 1 kHz); ``watchdog_periods=None`` switches it off
 MAX_WATCHDOG_PERIODS = 10_000
@@ -76,7 +88,10 @@ class SafetyLimits:
         torque_rate: ``"limit"`` (libfranka's ``limitRate``), ``"stop"`` or ``"off"``.
         chatter_periods, chatter_fraction: with ``"limit"``, stop when the limit
             bound in at least this fraction of the last this many periods (at
-            most :data:`MAX_CHATTER_PERIODS`).
+            most :data:`MAX_CHATTER_PERIODS`; ``chatter_periods=None``: never,
+            as a robot that rate-limits does not stop for it).
+        cutoff_frequency: libfranka's command low-pass [Hz], applied before the
+            other rules (None: off; module docstring).
         torque: ``"clip"`` to the URDF effort limits, ``"stop"`` past them, or ``"off"``.
         position_margin: stop this close to a URDF position limit [rad] (None: off).
         velocity_fraction: stop above this fraction of a URDF velocity limit (None: off).
@@ -88,13 +103,14 @@ class SafetyLimits:
     mode: Mode = "enforce"
     max_torque_rate: float | tuple[float, ...] = KMAX_TORQUE_RATE
     torque_rate: RateAction = "limit"
-    chatter_periods: int = 50
+    chatter_periods: int | None = 50
     chatter_fraction: float = 0.5
     torque: RangeAction = "clip"
     position_margin: float | None = 0.01
     velocity_fraction: float | None = 1.0
     watchdog_periods: int | None = 5
     stop_on_fault: bool = False
+    cutoff_frequency: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.mode, str) or self.mode not in ("enforce", "record"):
@@ -112,7 +128,21 @@ class SafetyLimits:
             rate = np.array([math.nan])
         if rate.ndim != 1 or not np.all(np.isfinite(rate) & (rate > 0)):
             raise GainError("SafetyLimits.max_torque_rate", self.max_torque_rate, "rates > 0 N m/s")
-        _count("SafetyLimits.chatter_periods", self.chatter_periods, MAX_CHATTER_PERIODS)
+        if self.chatter_periods is not None:
+            _count(
+                "SafetyLimits.chatter_periods",
+                self.chatter_periods,
+                MAX_CHATTER_PERIODS,
+                " (None: no chattering stop)",
+            )
+        fc = self.cutoff_frequency
+        if fc is not None and (
+            isinstance(fc, bool)
+            or not (isinstance(fc, (int, float)) and math.isfinite(fc) and fc > 0)
+        ):
+            raise GainError(
+                "SafetyLimits.cutoff_frequency", fc, "a cutoff > 0 Hz (libfranka's: 100), or None"
+            )
         f = self.chatter_fraction
         if isinstance(f, bool) or not (isinstance(f, (int, float)) and 0 < f <= 1):
             raise GainError("SafetyLimits.chatter_fraction", f, "a fraction in (0, 1]")
@@ -140,75 +170,34 @@ class SafetyLimits:
         """The same rules, recording what they would do without acting."""
         return cls(mode="record")
 
+    @classmethod
+    def franka(cls, *, limit_rate: bool = False) -> SafetyLimits:
+        """A Franka's own rules, as a simulated plant must follow them (they stop the run).
+
+        libfranka's default command path: the 100 Hz low-pass on the command,
+        its ``limitRate`` only with ``limit_rate=True`` (its default is off);
+        then the robot's reflexes, each an abort: a torque rate over
+        ``kMaxTorqueRate`` (1000 N m/s, ``controller_torque_discontinuity``;
+        never with ``limit_rate``), a torque past the joint's limit, a joint
+        speed past its limit (the Panda: 2.175 / 2.61 rad/s), a joint past its
+        position limit. No watchdog (the simulated clock does not jump) and no
+        chattering stop (the robot has none).
+        """
+        return cls(
+            mode="enforce",
+            torque_rate="limit" if limit_rate else "stop",
+            chatter_periods=None,
+            torque="stop",
+            position_margin=0.0,
+            velocity_fraction=1.0,
+            watchdog_periods=None,
+            cutoff_frequency=KDEFAULT_CUTOFF_FREQUENCY,
+        )
+
 
 def _count(name: str, x: object, most: int, hint: str = "") -> None:
     if isinstance(x, bool) or not isinstance(x, int) or not 1 <= x <= most:
         raise GainError(name, x, f"an integer in 1..{most}{hint}")
-
-
-@dataclass(frozen=True)
-class Trip:
-    """One rule that tripped: when, where, why.
-
-    Attributes:
-        t: time [s] of the period that tripped; k: its index.
-        rule: ``"torque_rate"``, ``"chattering"``, ``"torque_range"``,
-            ``"position_limit"``, ``"velocity_limit"``, ``"watchdog"``,
-            ``"non_finite"``, ``"fault_detected"`` or ``"robot_reflex"``.
-        joint: the joint's name ("" when the rule is not about one joint).
-        value: the offending value; limit: the limit it passed.
-        detail: a sentence for people.
-    """
-
-    t: float
-    k: int
-    rule: str
-    joint: str
-    value: float
-    limit: float
-    detail: str = ""
-
-    def describe(self) -> str:
-        where = f" on {self.joint}" if self.joint else ""
-        return f"t = {self.t:.4f} s (period {self.k}): {self.rule}{where}: {self.detail}"
-
-
-@dataclass(frozen=True)
-class SafetyReport:
-    """What the safety layer did (or, in record mode, would have done) over a run.
-
-    Attributes:
-        mode: the layer's mode.
-        limits: the limits in force.
-        trips: the first trip of each rule, in time order (enforce mode: at most
-            one, the one that stopped the run; a robot's reflex is one too).
-        rate_limited: per period and joint, whether the rate limit bound (or would have).
-        clipped: per period and joint, whether the torque range clipped (or would have).
-        stopped: whether the run was stopped by a trip.
-    """
-
-    mode: str
-    limits: SafetyLimits
-    trips: tuple[Trip, ...] = ()
-    rate_limited: np.ndarray | None = field(default=None, repr=False)
-    clipped: np.ndarray | None = field(default=None, repr=False)
-    stopped: bool = False
-
-    @property
-    def ok(self) -> bool:
-        """No rule tripped."""
-        return not self.trips
-
-    def first(self) -> Trip | None:
-        return self.trips[0] if self.trips else None
-
-    def summary(self) -> str:
-        if not self.trips:
-            return f"safety ({self.mode}): no trip"
-        verb = "stopped" if self.stopped else "would have stopped"
-        lines = [f"safety ({self.mode}): {verb} at {self.trips[0].describe()}"]
-        lines += [f"  also {t.describe()}" for t in self.trips[1:]]
-        return "\n".join(lines)
 
 
 class SafetyLayer:
@@ -252,7 +241,15 @@ class SafetyLayer:
         self._zeros = np.zeros(n)
         self._over = np.zeros(n, dtype=bool)
         self._bind = np.zeros(n, dtype=bool)
-        self._need = max(1, math.ceil(lim.chatter_fraction * lim.chatter_periods - 1e-9))
+        periods = lim.chatter_periods or 1
+        self._need = (
+            max(1, math.ceil(lim.chatter_fraction * periods - 1e-9))
+            if lim.chatter_periods is not None
+            else periods + 1  # never reached
+        )
+        fc = lim.cutoff_frequency
+        #: libfranka's low-pass gain (1: no filter)
+        self.gain = 1.0 if fc is None else self.dt / (self.dt + 1.0 / (2.0 * math.pi * fc))
         self.reset()
 
     @property
@@ -268,7 +265,7 @@ class SafetyLayer:
     def reset(self, last: np.ndarray | None = None) -> None:
         """Before a run; ``last``: the command the robot holds now (None: the first one)."""
         self._last = None if last is None else np.array(last, dtype=float)
-        self._hist = np.zeros(self.limits.chatter_periods, dtype=bool)
+        self._hist = np.zeros(self.limits.chatter_periods or 1, dtype=bool)
         self._count = 0
         self._chattered = False
         self._t_prev: float | None = None
@@ -334,6 +331,8 @@ class SafetyLayer:
         lim = self.limits
         has_last = self._last is not None
         last = self._last if has_last else self._zeros
+        if self.gain != 1.0 and has_last:  # libfranka's lowpassFilter, before the other rules
+            tau = self.gain * tau + (1.0 - self.gain) * last
         out = np.empty_like(tau)
         over, bind = self._over, self._bind
         bad, first_over, worst = _kernels.filter_command(
@@ -366,7 +365,7 @@ class SafetyLayer:
                     f"|tau| = {abs(tau[i]):.3g} N m > {self.effort[i]:.3g} N m",
                 )
         if self._rate:
-            slot = k % lim.chatter_periods
+            slot = k % (lim.chatter_periods or 1)
             bound = worst >= 0
             self._count += int(bound) - int(self._hist[slot])
             self._hist[slot] = bound
@@ -387,7 +386,11 @@ class SafetyLayer:
                         self.max_step[i] / self.dt,
                         f"{abs(rate):.3g} N m/s > {self.max_step[i] / self.dt:.3g} N m/s",
                     )
-                elif not self._chattered and self._count >= self._need:
+                elif (
+                    lim.chatter_periods is not None
+                    and not self._chattered
+                    and self._count >= self._need
+                ):
                     self._chattered = True  # one chattering trip per run
                     self._stop(
                         t,
@@ -432,10 +435,3 @@ class SafetyLayer:
                 clip[k] = row
         trips = _first_of_each(list(self.trips))
         return SafetyReport(self.limits.mode, self.limits, trips, rate, clip, stopped)
-
-
-def _first_of_each(trips: list[Trip]) -> tuple[Trip, ...]:
-    seen: dict[str, Trip] = {}
-    for trip in sorted(trips, key=lambda x: (x.k, x.t)):
-        seen.setdefault(trip.rule, trip)
-    return tuple(sorted(seen.values(), key=lambda x: (x.k, x.t)))

@@ -225,6 +225,7 @@ def simulate(
     engine: str | Engine = "pinocchio",
     command_faults: Sequence[ActuatorFault] | ActuatorFault = (),
     safety: SafetyLimits | None = None,
+    robot_gravity: bool = False,
 ) -> SimulationResult:
     """Simulate the closed loop for ``duration`` seconds at control period ``dt``.
 
@@ -260,6 +261,11 @@ def simulate(
         safety: the safety layer (:class:`~ftc_pin.runtime.safety.SafetyLimits`);
             default ``SafetyLimits.record_only()``: the run is untouched and
             ``result.safety`` says what the layer would have done on a robot.
+            ``SafetyLimits.franka()``: a Franka's command filter and reflexes, which
+            stop the run (``result.stopped``, the trip in ``result.safety``).
+        robot_gravity: the simulated robot adds ``robot``'s gravity itself, as a
+            Franka does, so the wire command (what the safety layer filters and
+            checks) is the controller's torque minus it.
 
     Returns:
         A :class:`~ftc_pin.SimulationResult`; its metrics use the true state.
@@ -298,6 +304,7 @@ def simulate(
         actuators=actuators,
         sensors=sensors,
         max_velocity=max_velocity,
+        robot_gravity=robot_gravity,
     )
     loop = ControlLoop(
         controller,

@@ -1,23 +1,35 @@
-"""The fair benchmark's scenarios: robots, plants, and disjoint training and test faults.
+"""The benchmark's scenarios: robots, plants, paths, payloads, disjoint training and test faults.
 
-Every robot tracks a minimum-jerk path through waypoints inside its joint
-limits (start on the path, 1 kHz control), with a 0.2 sin(q') [N m]
-disturbance. Two plants:
+**Paths that keep moving.** Every run tracks a multi-sine about the robot's home
+pose (one sinusoid per joint, amplitude, frequency and phase drawn from the
+path's seed), at full amplitude until :data:`MOVE_UNTIL`, brought to rest by a
+minimum-jerk fade over :data:`FADE` and held for :data:`REST`: a fault starts
+between 1.0 and 2.8 s, so at least 2.2 s of motion is left to recover in.
+The run starts on the path (q0, v0 = q_d(0), q_d'(0)); 1 kHz control.
 
-- ``"ideal"``: the plant is the controller's model; actuators and sensors ideal;
-- ``"realistic"``: an unmodelled payload on the last link (the Panda: 1.5 kg at
-  ``panda_link7``; the others: 10 % of the arm's mass), the Panda's
-  :func:`~ftc_pin.plant.franka_like` preset or, for the others,
-  :func:`~ftc_pin.plant.from_urdf` (saturation at the URDF limits, a rate
-  limit, a lag, one period of delay, encoder noise, filtered finite-difference
-  velocity), seeded per case.
+**Plants** (:data:`PLANTS`):
 
-Faults are loss-of-effectiveness steps. The training set and the test set are
-disjoint in every coordinate that a tuner could overfit: the test set uses
-other factors, other onsets and other noise seeds, and the joints the training
-set never faulted (on the two-link arm, which has two joints, both sets fault
-both joints, with other factors and onsets). Healthy runs are in both sets and
-are reported apart.
+- ``"ideal"``: the plant is the controller's model; ideal actuators and sensors;
+  the safety layer only records;
+- ``"faithful"``: the robot's rules are part of the plant
+  (:meth:`~ftc_pin.runtime.safety.SafetyLimits.franka`): libfranka's default
+  command path (its 100 Hz low-pass, no rate limiter) and the robot's reflexes
+  as aborts (torque rate over 1000 N m/s, torque range, joint speed and position
+  limits); the robot adds gravity from its own model, so the filter and the
+  reflexes see the wire torque; it reports q with encoder noise and its own dq
+  with noise. The true arm differs from the controller's model where it matters:
+  the identified Panda friction (:data:`~ftc_pin.disturbances.GAZ_2019_PANDA_FRICTION`,
+  on the Panda only) that the model does not have, link masses, centres of
+  mass and inertias off by a seeded spread, and an unmodelled payload whose mass
+  and place vary between cases; plus the 0.2 sin(q') [N m] disturbance;
+- ``"faithful_limited"``: the same, with libfranka's ``limit_rate = true``
+  (the rate is clamped instead of tripping a reflex).
+
+**Faults** are loss-of-effectiveness steps. The training set and the test set
+are disjoint in every coordinate that a tuner could overfit: other paths,
+payloads, factors, onsets, plant spreads and noise seeds. Both sets fault every
+joint (the test set on the heavily loaded shoulder and elbow too), so joints are
+not disjoint. Healthy runs are in both sets and are reported apart.
 """
 
 from __future__ import annotations
@@ -27,35 +39,46 @@ from functools import lru_cache
 
 import numpy as np
 
-from ...disturbances import SinusoidalVelocityDisturbance
+from ...disturbances import DisturbanceSum, SigmoidFriction, SinusoidalVelocityDisturbance
 from ...exceptions import GainError
 from ...faults.spec import make_fault
-from ...plant.model import payload_at
-from ...plant.presets import PlantPreset, franka_like, from_urdf
-from ...references import MinimumJerkPath
+from ...plant.actuators import Actuators
+from ...plant.change import Payload, PlantChange
+from ...plant.model import make_plant
+from ...plant.sensors import Sensors
+from ...references import FadeOut, Sinusoid
 from ...robot.loading import example_robot_data_dir, load_robot
 from ...robot.model import Robot
+from ...runtime.safety import SafetyLimits
 from ..campaign.estimate import STEP_US, STEP_US_PER_DOF
-from ..panda import PANDA_WAYPOINTS
+from ..panda import PANDA_HOME
 
-__all__ = ["BENCH_ROBOTS", "Case", "PLANTS", "bench_robot", "cases", "plant_of", "reference_of"]
+__all__ = [
+    "BENCH_ROBOTS",
+    "Case",
+    "PLANTS",
+    "Rig",
+    "bench_robot",
+    "cases",
+    "rig_of",
+]
 
 #: control period of every benchmark run [s]
 DT = 1e-3
-#: segment duration of the path [s] and hold at its end [s]
-SEGMENT, HOLD = 1.5, 1.5
-DURATION = 3 * SEGMENT + HOLD
-PLANTS = ("ideal", "realistic")
+#: full-amplitude motion until [s], the fade to rest [s], the rest [s]
+MOVE_UNTIL, FADE, REST = 5.0, 0.5, 1.0
+DURATION = MOVE_UNTIL + FADE + REST
+PLANTS = ("ideal", "faithful", "faithful_limited")
 
 
 @dataclass(frozen=True)
 class BenchRobot:
-    """A benchmark robot: how to load it and where its payload goes."""
+    """A benchmark robot: how to load it, where its payload goes, its home pose."""
 
     key: str
     source: str
     payload_link: str
-    payload_mass: float | None  # None: 10 % of the arm's mass
+    home: tuple[float, ...] | None = None  # None: the middle of the joint ranges
 
 
 def _erd(rel: str) -> str:
@@ -63,12 +86,10 @@ def _erd(rel: str) -> str:
 
 
 BENCH_ROBOTS = {
-    "two_link": BenchRobot("two_link", "two_link", "link2", None),
-    "panda": BenchRobot("panda", "panda", "panda_link7", 1.5),
-    "ur5": BenchRobot("ur5", "ur5", "wrist_3_link", None),
-    "kinova": BenchRobot(
-        "kinova", "kinova_description/robots/kinova.urdf", "j2s6s200_link_6", None
-    ),
+    "two_link": BenchRobot("two_link", "two_link", "link2"),
+    "panda": BenchRobot("panda", "panda", "panda_link7", tuple(PANDA_HOME)),
+    "ur5": BenchRobot("ur5", "ur5", "wrist_3_link"),
+    "kinova": BenchRobot("kinova", "kinova_description/robots/kinova.urdf", "j2s6s200_link_6"),
 }
 
 
@@ -87,58 +108,59 @@ def model_of(key: str) -> Robot:
     return load_robot(source, gravity=9.81)
 
 
-@lru_cache(maxsize=16)
-def plant_of(key: str, plant: str) -> Robot:
-    """The true arm: the model itself (ideal) or the model with its unmodelled payload."""
-    model = model_of(key)
-    if plant == "ideal":
-        return model
-    b = bench_robot(key)
-    mass = b.payload_mass
-    if mass is None:
-        mass = 0.1 * float(sum(i.mass for i in model.model.inertias))
-    return payload_at(model, b.payload_link, mass, com=(0.0, 0.0, 0.05))
-
-
-def preset_of(key: str, plant: str, seed: int) -> PlantPreset | None:
-    """The actuators and sensors of a plant (None: ideal)."""
-    if plant == "ideal":
-        return None
-    if plant != "realistic":
-        raise GainError("plant", plant, f"one of {', '.join(PLANTS)}")
-    if key == "panda":
-        return franka_like(seed)
-    return from_urdf(model_of(key), DT, seed=seed)
-
-
-@lru_cache(maxsize=16)
-def reference_of(key: str) -> MinimumJerkPath:
-    """A path home -> out -> back -> home inside the joint limits (the Panda: PANDA_WAYPOINTS)."""
-    if key == "panda":
-        return MinimumJerkPath(PANDA_WAYPOINTS, SEGMENT)
-    r = model_of(key)
+def home_of(key: str) -> np.ndarray:
+    b, r = bench_robot(key), model_of(key)
+    if b.home is not None:
+        return np.array(b.home)
     lo = np.where(np.isfinite(r.lower_position_limit), r.lower_position_limit, -np.pi)
     hi = np.where(np.isfinite(r.upper_position_limit), r.upper_position_limit, np.pi)
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    amp = np.minimum(0.25 * half, 0.5)
-    signs = np.where(np.arange(r.nv) % 2 == 0, 1.0, -1.0)
-    home = mid
-    way = np.array([home, home + amp * signs, home - amp * signs, home])
-    return MinimumJerkPath(way, SEGMENT)
+    return 0.5 * (lo + hi)
+
+
+@lru_cache(maxsize=64)
+def reference_of(key: str, path: int) -> FadeOut:
+    """Path ``path`` of robot ``key``: a seeded multi-sine about home, faded to rest.
+
+    Joint i moves by a_i sin(2 pi f_i t + phi_i) with a_i in [0.6, 1] of the
+    joint's amplitude (a quarter of its range, at most 0.35 rad), f_i in
+    [0.15, 0.35] Hz and phi_i in [0, 2 pi), all drawn from ``path``.
+    """
+    r = model_of(key)
+    home = home_of(key)
+    lo = np.where(np.isfinite(r.lower_position_limit), r.lower_position_limit, -np.pi)
+    hi = np.where(np.isfinite(r.upper_position_limit), r.upper_position_limit, np.pi)
+    room = np.minimum(home - lo, hi - home)
+    amp_max = np.minimum(0.25 * (hi - lo), np.minimum(0.35, 0.8 * room))
+    rng = np.random.default_rng([7, path])
+    amp = amp_max * rng.uniform(0.6, 1.0, r.nv)
+    freq = rng.uniform(0.15, 0.35, r.nv)
+    phase = rng.uniform(0.0, 2 * np.pi, r.nv)
+    moving = Sinusoid(amp, freq, phase, home)
+    return FadeOut(moving, home, MOVE_UNTIL, FADE)
+
+
+#: the payloads: (mass [kg], centre of mass [m] in the payload link's frame)
+PAYLOADS = {
+    "train": ((1.0, (0.0, 0.0, 0.06)),),
+    "test": ((0.5, (0.0, 0.0, 0.10)), (1.5, (0.04, 0.0, 0.05)), (2.5, (0.0, 0.05, 0.08))),
+}
 
 
 @dataclass(frozen=True)
 class Case:
-    """One benchmark run: robot, plant, fault (or healthy), noise seed, split.
+    """One benchmark run: robot, plant, path, payload, plant spread, fault, noise seed, split.
 
     Attributes:
         robot: a key of :data:`BENCH_ROBOTS`.
-        plant: ``"ideal"`` or ``"realistic"``.
+        plant: one of :data:`PLANTS`.
         joint: the faulted joint's index, or None for a healthy run.
         factor: remaining effectiveness e in (0, 1].
         onset: fault onset [s].
         seed: seed of the sensor noise.
         split: ``"train"`` or ``"test"``.
+        path: the path's seed (:func:`reference_of`).
+        payload: index into ``PAYLOADS[split]`` (ignored on the ideal plant).
+        spread: seed of the link-parameter spread (ignored on the ideal plant).
     """
 
     robot: str
@@ -148,21 +170,43 @@ class Case:
     onset: float
     seed: int
     split: str
+    path: int = 0
+    payload: int = 0
+    spread: int = 0
 
     @property
     def label(self) -> str:
+        where = f"path {self.path}"
+        if self.plant != "ideal":
+            m = PAYLOADS[self.split][self.payload][0]
+            where += f", {m:g} kg, spread {self.spread}"
         if self.joint is None:
-            return f"{self.robot}/{self.plant} healthy (seed {self.seed})"
+            return f"{self.robot}/{self.plant} healthy ({where}, seed {self.seed})"
         return (
             f"{self.robot}/{self.plant} e = {self.factor:g} on joint {self.joint + 1} "
-            f"at {self.onset:g} s (seed {self.seed})"
+            f"at {self.onset:g} s ({where}, seed {self.seed})"
+        )
+
+    @property
+    def key(self) -> tuple:
+        """What makes the run the same run (the fragility rerun changes only the seed)."""
+        return (
+            self.robot,
+            self.plant,
+            self.joint,
+            self.factor,
+            self.onset,
+            self.split,
+            self.path,
+            self.payload,
+            self.spread,
         )
 
     def cost(self) -> float:
         """A rough estimate of the run's time [s], to start long runs first (the campaign's)."""
         n = model_of(self.robot).nv
         per_step = (STEP_US + STEP_US_PER_DOF * n) * 1e-6
-        return DURATION / DT * per_step * (2.0 if self.plant == "realistic" else 1.0)
+        return DURATION / DT * per_step * (2.0 if self.plant != "ideal" else 1.0)
 
     def faults(self):
         if self.joint is None:
@@ -170,26 +214,134 @@ class Case:
         name = model_of(self.robot).joint_names[self.joint]
         return (make_fault("loss_of_effectiveness", name, self.factor, self.onset),)
 
-    def disturbance(self) -> SinusoidalVelocityDisturbance:
-        return SinusoidalVelocityDisturbance(0.2)
+    def reference(self) -> FadeOut:
+        return reference_of(self.robot, self.path)
+
+    def rig(self) -> Rig:
+        return rig_of(self.robot, self.plant, self.split, self.payload, self.spread, self.seed)
+
+
+@dataclass(frozen=True)
+class Rig:
+    """What a plant is made of, for one case: the true arm, drive, sensors and the robot's rules."""
+
+    plant: Robot
+    disturbance: object
+    actuators: Actuators | None
+    sensors: Sensors | None
+    safety: SafetyLimits | None
+    robot_gravity: bool
+    latency: float
+
+
+#: spread of the true link parameters around the model's (faithful plants)
+MASS_SPREAD, COM_SPREAD, INERTIA_SPREAD = 0.05, 0.005, 0.10
+
+
+@lru_cache(maxsize=32)
+def true_arm(key: str, split: str, payload: int, spread: int) -> Robot:
+    """The true arm of a faithful plant: the model with a payload and a seeded spread."""
+    b = bench_robot(key)
+    mass, com = PAYLOADS[split][payload]
+    change = PlantChange(
+        payloads=(Payload(b.payload_link, mass, com),),
+        seed=spread,
+        mass_spread=MASS_SPREAD,
+        com_spread=COM_SPREAD,
+        inertia_spread=INERTIA_SPREAD,
+    )
+    return make_plant(model_of(key), change)
+
+
+def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: int) -> Rig:
+    """The plant of a case (module docstring)."""
+    model = model_of(key)
+    dist = SinusoidalVelocityDisturbance(0.2)
+    if plant == "ideal":
+        return Rig(model, dist, None, None, None, False, 0.0)
+    if plant not in PLANTS:
+        raise GainError("plant", plant, f"one of {', '.join(PLANTS)}")
+    arm = true_arm(key, split, payload, spread)
+    if key == "panda":
+        dist = DisturbanceSum((SigmoidFriction.panda(), dist))
+    actuators = Actuators(time_constant=1e-3, delay=1e-3)
+    sensors = Sensors(
+        position_noise=2e-5,
+        resolution=2.0 * np.pi / 2**19,
+        velocity="measured",
+        velocity_noise=1e-3,
+        seed=seed,
+    )
+    safety = SafetyLimits.franka(limit_rate=plant == "faithful_limited")
+    # delay + lag + the command filter's time constant + half a period of hold
+    latency = 1e-3 + 1e-3 + 1.0 / (2 * np.pi * 100.0) + 0.5 * DT
+    return Rig(arm, dist, actuators, sensors, safety, True, latency)
+
+
+#: the test grid: remaining effectiveness, onsets [s], paths, noise seeds
+TEST_FACTORS = (0.2, 0.35, 0.5, 0.6, 0.75, 0.9)
+TEST_ONSETS = (1.0, 1.6, 2.2, 2.8)
+TEST_PATHS = (1, 2, 3)
+TEST_SEEDS = (11, 12, 13, 14, 15)
+#: the training set: one factor, one onset, one path, one payload, one seed (none in the test)
+TRAIN_FACTOR, TRAIN_ONSET, TRAIN_PATH, TRAIN_SEED = 0.67, 1.9, 100, 1
+#: the joints the training set faults (of a 7-joint arm: 2, 4, 6, 7; all of a smaller one)
+TRAIN_JOINTS = (1, 3, 5, 6)
+#: the fragility rerun adds this to a test case's noise seed
+FRAGILE_SEED_OFFSET = 1000
 
 
 def cases(robot: str, plant: str, split: str) -> list[Case]:
-    """The training or test cases of a robot and plant (module docstring: disjoint sets)."""
+    """The training or test cases of a robot and plant (module docstring: disjoint sets).
+
+    Training: one healthy run and one fault on each of :data:`TRAIN_JOINTS`
+    (factor :data:`TRAIN_FACTOR` at :data:`TRAIN_ONSET`), the physically
+    recoverable ones only (:func:`~ftc_pin.analysis.feasibility.check_feasible`
+    on the true arm). Test: every joint x every
+    :data:`TEST_FACTORS` x every :data:`TEST_PATHS` (126 faults on a 7-joint arm),
+    with the onsets, payloads, plant spreads and noise seeds cycling, and one
+    healthy run per path and payload.
+    """
     n = model_of(robot).nv
     if split == "train":
-        joints = [j for j in range(n) if j % 2 == 1] if n > 2 else list(range(n))
-        out = [Case(robot, plant, None, 1.0, 0.0, 1, "train")]
-        out += [Case(robot, plant, j, 0.6, 2.0, 1, "train") for j in joints[:3]]
+        from ...analysis.feasibility import check_feasible
+
+        out = [Case(robot, plant, None, 1.0, 0.0, TRAIN_SEED, "train", TRAIN_PATH, 0, 1)]
+        joints = [j for j in TRAIN_JOINTS if j < n] if n > max(TRAIN_JOINTS) else range(n)
+        for j in joints:
+            c = Case(robot, plant, j, TRAIN_FACTOR, TRAIN_ONSET, TRAIN_SEED, "train", TRAIN_PATH)
+            c = Case(**{**c.__dict__, "spread": 1})
+            rig = c.rig()
+            if check_feasible(
+                rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance
+            ).recoverable:
+                out.append(c)
         return out
     if split == "test":
-        joints = [j for j in range(n) if j % 2 == 0] if n > 2 else list(range(n))
-        factors, onsets = (0.3, 0.45, 0.75), (1.7, 2.6)
-        out = [Case(robot, plant, None, 1.0, 0.0, 11 + s, "test") for s in range(2)]
+        out = []
+        n_pay = len(PAYLOADS["test"])
+        for p, path in enumerate(TEST_PATHS):
+            for m in range(n_pay):
+                s = TEST_SEEDS[(p * n_pay + m) % len(TEST_SEEDS)]
+                out.append(Case(robot, plant, None, 1.0, 0.0, s, "test", path, m, 500 + m))
         k = 0
-        for j in joints:
-            for f in factors:
-                out.append(Case(robot, plant, j, f, onsets[k % 2], 20 + k, "test"))
-                k += 1
+        for path in TEST_PATHS:
+            for j in range(n):
+                for f in TEST_FACTORS:
+                    out.append(
+                        Case(
+                            robot,
+                            plant,
+                            j,
+                            f,
+                            TEST_ONSETS[k % len(TEST_ONSETS)],
+                            TEST_SEEDS[k % len(TEST_SEEDS)],
+                            "test",
+                            path,
+                            k % n_pay,
+                            100 + k,
+                        )
+                    )
+                    k += 1
         return out
     raise GainError("split", split, "'train' or 'test'")

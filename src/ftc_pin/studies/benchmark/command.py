@@ -15,8 +15,8 @@ from ...argtypes import out_dir, positive_int, seed
 from ...exceptions import FtcPinError
 from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
-from .families import FAMILIES
-from .report import evaluate_all, summarize, write_report
+from .families import DEFAULT_FAMILIES, FAMILIES
+from .report import evaluate_all, summarize, tuning_figure, write_report
 from .tune import MAX_TRIALS, load_presets, tune, tuning_plan
 
 __all__ = ["add_parsers"]
@@ -47,20 +47,20 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--robots",
         type=_list(tuple(BENCH_ROBOTS)),
-        default=["two_link", "panda"],
-        help=f"comma-separated, of {', '.join(BENCH_ROBOTS)} (default: two_link,panda)",
+        default=["panda"],
+        help=f"comma-separated, of {', '.join(BENCH_ROBOTS)} (default: panda)",
     )
     p.add_argument(
         "--plants",
         type=_list(PLANTS),
-        default=list(PLANTS),
-        help="comma-separated, of ideal,realistic (default: both)",
+        default=["faithful"],
+        help=f"the plants to tune on, comma-separated, of {','.join(PLANTS)} (default: faithful)",
     )
     p.add_argument(
         "--controllers",
         type=_list(tuple(FAMILIES)),
-        default=None,
-        help=f"comma-separated, of {', '.join(FAMILIES)} (default: all)",
+        default=list(DEFAULT_FAMILIES),
+        help=f"comma-separated, of {', '.join(FAMILIES)} (default: {','.join(DEFAULT_FAMILIES)})",
     )
     p.add_argument(
         "--out",
@@ -72,10 +72,25 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--trials",
         type=_trials,
-        default=16,
-        help=f"tuning budget per controller, at most {MAX_TRIALS} (default: 16)",
+        default=40,
+        help=f"most trials per controller and seed, at most {MAX_TRIALS} (default: 40)",
     )
-    p.add_argument("--seed", type=seed, default=0, help="seed of the optimiser (0 to 2**32 - 1)")
+    p.add_argument(
+        "--patience",
+        type=positive_int,
+        default=10,
+        help="stop a tuning when its best cost has not improved for this many trials (default: 10)",
+    )
+    p.add_argument(
+        "--min-trials",
+        type=positive_int,
+        default=15,
+        help="but not before this many trials (default: 15)",
+    )
+    p.add_argument(
+        "--seeds", type=positive_int, default=3, help="optimiser seeds per controller (default: 3)"
+    )
+    p.add_argument("--seed", type=seed, default=0, help="the first optimiser seed (0 to 2**32 - 1)")
 
 
 def _tune(args: argparse.Namespace) -> int:
@@ -87,6 +102,9 @@ def _tune(args: argparse.Namespace) -> int:
         controllers=args.controllers,
         trials=args.trials,
         seed=args.seed,
+        seeds=args.seeds,
+        patience=args.patience,
+        min_trials=args.min_trials,
         workers=args.workers,
         command=command,
     )
@@ -99,7 +117,7 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
-_BOOLS = ("healthy", "feasible", "recovered")
+_BOOLS = ("healthy", "feasible", "recovered", "rerun")
 _TEXT = (
     "robot",
     "plant",
@@ -108,10 +126,12 @@ _TEXT = (
     "case",
     "why",
     "status",
+    "reflex",
     "error",
     "tuning",
     "params",
 )
+_INTS = ("joint", "seed", "path", "payload", "spread")
 
 
 def _write_rows(path: Path, rows: list[dict]) -> None:
@@ -142,7 +162,7 @@ def _read_rows(path: Path) -> list[dict]:
                     out[k] = v == "True"
                 elif k in _TEXT:
                     out[k] = v
-                elif k in ("joint", "seed"):
+                elif k in _INTS:
                     out[k] = int(v)
                 else:
                     out[k] = float(v) if v != "" else float("nan")
@@ -158,7 +178,10 @@ def _held_out_plan(args: argparse.Namespace, presets_doc: dict) -> str:
             "robots": args.robots,
             "untuned_robots": list(args.untuned_robots or []),
             "plants": args.plants,
+            "transfer_plants": args.transfer_plants,
             "controllers": args.controllers,
+            "untuned": args.untuned,
+            "fragile": not args.no_fragile,
         }
     )
 
@@ -241,7 +264,16 @@ def _benchmark(args: argparse.Namespace) -> int:
     timing_path = out / "timing.json"
     timing = json.loads(timing_path.read_text()) if timing_path.exists() else {}
     names = list(args.controllers or FAMILIES)
-    plan = tuning_plan(args.robots, args.plants, names, args.trials, args.seed)
+    plan = tuning_plan(
+        args.robots,
+        args.plants,
+        names,
+        args.trials,
+        args.seed,
+        args.seeds,
+        args.patience,
+        args.min_trials,
+    )
     if args.report_only:
         if not presets_path.exists():
             raise FtcPinError(f"{presets_path}: no presets; run ftc-pin benchmark first")
@@ -257,6 +289,9 @@ def _benchmark(args: argparse.Namespace) -> int:
                 controllers=args.controllers,
                 trials=args.trials,
                 seed=args.seed,
+                seeds=args.seeds,
+                patience=args.patience,
+                min_trials=args.min_trials,
                 workers=args.workers,
                 command=command,
             )
@@ -264,11 +299,24 @@ def _benchmark(args: argparse.Namespace) -> int:
         t_eval = time.perf_counter()
         rows = evaluate_all(
             load_presets(presets_path),
-            args.robots + list(args.untuned_robots or []),
+            args.robots,
             args.plants,
             controllers=args.controllers,
+            transfer_plants=[p for p in args.transfer_plants if p not in args.plants],
+            untuned=args.untuned,
+            fragile=not args.no_fragile,
             workers=args.workers,
         )
+        if args.untuned_robots:
+            rows += evaluate_all(
+                {},
+                list(args.untuned_robots),
+                args.plants,
+                controllers=args.controllers,
+                untuned=True,
+                fragile=False,
+                workers=args.workers,
+            )
         _write_held_out(out, rows, _held_out_plan(args, json.loads(presets_path.read_text())))
         timing["eval_s"] = time.perf_counter() - t_eval
         timing_path.write_text(json.dumps(timing))
@@ -277,15 +325,25 @@ def _benchmark(args: argparse.Namespace) -> int:
     if args.doc:
         held = json.loads((out / "held_out.json").read_text())
         line = stamp(held["plan_digest"], len(rows))
+        fig = Path(args.doc).parent / "benchmark" / "tuning_curves.png"
+        tuning_figure(doc, fig)
         path = write_report(
-            summary, doc, args.doc, command=command, timing=timing, rows=rows, provenance=line
+            summary,
+            doc,
+            args.doc,
+            command=command,
+            timing=timing,
+            rows=rows,
+            provenance=line,
+            figure=fig.relative_to(Path(args.doc).parent).as_posix(),
         )
         print(f"wrote {path}")
     for s in summary:
         print(
-            f"{s['robot']:>9} {s['plant']:>9} {s['controller']:>15} {s['tuning']:>20}: "
+            f"{s['robot']:>9} {s['plant']:>16} {s['controller']:>26} {s['tuning']:>20}: "
             f"{s['recovered']}/{s['recoverable runs']} rate {s['rate']} "
-            f"median worst {s['median worst |z| after fault [rad]']}"
+            f"median rms moving {s['median rms |z| moving [rad]']} aborted {s['aborted']} "
+            f"fragile {s['fragile']}"
         )
     return 0
 
@@ -301,6 +359,23 @@ def add_parsers(sub) -> None:
     )
     _common(p)
     p.add_argument("--retune", action="store_true", help="tune again even if presets exist")
+    p.add_argument(
+        "--transfer-plants",
+        type=_list(PLANTS),
+        default=["faithful_limited"],
+        help="also evaluate on these plants with the presets tuned on the first of --plants "
+        "(default: faithful_limited)",
+    )
+    p.add_argument(
+        "--untuned",
+        action="store_true",
+        help="also evaluate every controller's for_robot design (labelled untuned)",
+    )
+    p.add_argument(
+        "--no-fragile",
+        action="store_true",
+        help="skip the rerun of every test fault with another noise seed",
+    )
     p.add_argument(
         "--untuned-robots",
         type=_list(tuple(BENCH_ROBOTS)),

@@ -26,7 +26,7 @@ from ...exceptions import GainError
 from ...plant.actuators import Actuators
 from ...robot.model import Robot
 
-__all__ = ["FAMILIES", "Family", "family"]
+__all__ = ["DEFAULT_FAMILIES", "FAMILIES", "Family", "family"]
 
 #: a parameter: (low, high, default), searched on a log scale
 Space = Mapping[str, tuple[float, float, float]]
@@ -83,14 +83,17 @@ class Family:
         return ctrl
 
 
-_OMEGA = (0.25, 4.0, 1.0)
-_KO = (5.0, 200.0, 30.0)
+# the boxes, widened where the 0.2 tuning bound at an edge (omega at its 4.0 ceiling, the
+# per-joint K0 and beta at their floors) and where the robot's rules need smoother
+# laws (wider boundary layers)
+_OMEGA = (0.2, 6.0, 1.0)
+_KO = (2.0, 200.0, 30.0)
 _DSMC_SPACE = {
     "omega": _OMEGA,
-    "rho": (0.2, 5.0, 1.0),
-    "beta": (0.01, 1.0, 0.1),
-    "K0": (1e-4, 0.05, 0.005),
-    "layer": (1.0, 8.0, 2.0),
+    "rho": (0.1, 5.0, 1.0),
+    "beta": (1e-3, 1.0, 0.1),
+    "K0": (1e-5, 0.05, 0.005),
+    "layer": (1.0, 40.0, 2.0),
 }
 _PD = {"omega": "omega_scale", "zeta": "zeta"}
 _PID = {"omega": "omega_scale", "ki": "ki_scale"}
@@ -111,7 +114,7 @@ FAMILIES: Mapping[str, Family] = {
     "SMC": Family(
         "SMC",
         "sliding_mode",
-        {"omega": _OMEGA, "robust": (0.01, 0.5, 0.1), "layer": (0.5, 8.0, 1.0)},
+        {"omega": _OMEGA, "robust": (0.003, 0.5, 0.1), "layer": (0.5, 40.0, 1.0)},
         {"omega": "omega_scale", "robust": "robust_fraction", "layer": "layer_scale"},
     ),
     "super-twisting": Family(
@@ -160,6 +163,11 @@ FAMILIES: Mapping[str, Family] = {
         active=True,
     ),
 }
+
+
+#: the families of the default benchmark: the simplest baselines, the sliding mode
+#: baseline, and the project's passive and active fault-tolerant laws
+DEFAULT_FAMILIES = ("CTC-PD", "CTC-PID", "SMC", "DSMC per joint", "DSMC per joint + observer")
 
 
 def family(name: str) -> Family:

@@ -3,12 +3,16 @@
 For a robot and a plant, each family of :mod:`~ftc_pin.studies.benchmark.families`
 is tuned by Optuna's TPE sampler (seeded) over its log-scaled box:
 
-- budget: ``trials`` evaluations of the objective per family, the first being
-  the ``for_robot`` point itself (so tuning can only improve on it);
+- budget: per family and optimiser seed, trials until the best cost has not
+  improved for ``patience`` trials (after at least ``min_trials``), at most
+  ``trials``; the first trial is the ``for_robot`` point itself (so tuning can
+  only improve on it); ``seeds`` optimiser seeds per family, the preset being
+  the best of them, the others reported as the spread;
 - objective: the mean :func:`~ftc_pin.studies.benchmark.evaluate.cost` over the
   training cases (:func:`~ftc_pin.studies.benchmark.cases.cases` ``"train"``),
   i.e. ``trials x len(train cases)`` simulations per family;
-- every trial is stored as it finishes (``<out>/<robot>_<plant>/<family>/NNN.json``),
+- every trial is stored as it finishes
+  (``<out>/<robot>_<plant>/<family>/seed<S>/NNN.json``),
   sealed (:mod:`~ftc_pin.studies.provenance`) for its robot, plant, family, box
   and seed, so an interrupted tuning resumes: stored trials that the code in use
   computed for the same tuning are given back to the sampler; a broken, edited,
@@ -58,10 +62,17 @@ __all__ = [
 MAX_TRIALS = 100_000
 
 OBJECTIVE = (
-    "mean over the training cases of: worst |z| after the fault onset [rad, capped at 1] "
-    "+ 1 if not recovered (|z| <= 0.02 rad and |z'| <= 0.5 rad/s for good, >= 1 s) "
-    "+ 10 if the run diverged"
+    "mean over the training cases of: worst |z| from the fault onset to the end of the "
+    "motion [rad, capped at 1] + 1 if not recovered (|z| <= 0.02 rad and |z'| <= 0.1 rad/s "
+    "for good while the reference moves, from at least 0.5 s before its end) + 10 if the "
+    "run was aborted by the robot's rules, diverged or failed"
 )
+
+#: TPE's random start-up trials (after the for_robot point)
+STARTUP = 5
+
+#: a parameter this close to an edge of its box (fraction of the box's log-width) binds there
+BIND_FRACTION = 0.03
 
 
 def _optuna():
@@ -80,7 +91,14 @@ def _write(path: Path, obj: Any) -> None:
 
 
 def tuning_plan(
-    robots: Sequence[str], plants: Sequence[str], controllers: Sequence[str], trials: int, seed: int
+    robots: Sequence[str],
+    plants: Sequence[str],
+    controllers: Sequence[str],
+    trials: int,
+    seed: int,
+    seeds: int = 1,
+    patience: int | None = None,
+    min_trials: int = 1,
 ) -> str:
     """The digest of a tuning: what :func:`tune` was asked, with each family's box."""
     boxes = {n: family(n).space for n in controllers}
@@ -91,13 +109,42 @@ def tuning_plan(
             "boxes": boxes,
             "trials": trials,
             "seed": seed,
+            "seeds": seeds,
+            "patience": patience,
+            "min_trials": min_trials,
+            "startup": STARTUP,
             "objective": OBJECTIVE,
         }
     )
 
 
 def _trial_plan(robot: str, plant: str, name: str, space: Any, seed: int) -> str:
-    return digest({"robot": robot, "plant": plant, "family": name, "box": space, "seed": seed})
+    return digest(
+        {
+            "robot": robot,
+            "plant": plant,
+            "family": name,
+            "box": space,
+            "seed": seed,
+            "startup": STARTUP,
+            "objective": OBJECTIVE,
+        }
+    )
+
+
+def binding(name: str, params: dict[str, float]) -> list[str]:
+    """The parameters of ``params`` at an edge of family ``name``'s box, in words."""
+    _m = math
+    out = []
+    for k, (lo, hi, _) in family(name).space.items():
+        if k not in params:
+            continue
+        x = (_m.log(params[k]) - _m.log(lo)) / (_m.log(hi) - _m.log(lo))
+        if x <= BIND_FRACTION:
+            out.append(f"{k} at {params[k]:.3g} (low edge {lo:g})")
+        elif x >= 1 - BIND_FRACTION:
+            out.append(f"{k} at {params[k]:.3g} (high edge {hi:g})")
+    return out
 
 
 def _stored_trials(folder: Path, plan: str) -> list[dict[str, Any]]:
@@ -138,22 +185,36 @@ class FamilyTuning:
 
     Args:
         robot, plant, name: the benchmark robot, plant and family.
-        trials: the budget; seed: the sampler's seed; out: the work folder.
+        trials: the most trials; seed: the sampler's seed; out: the work folder.
+        patience: stop when the best cost has not improved for this many trials
+            (None: run all ``trials``); min_trials: but not before this many.
     """
 
-    def __init__(self, robot: str, plant: str, name: str, trials: int, seed: int, out: str):
+    def __init__(
+        self,
+        robot: str,
+        plant: str,
+        name: str,
+        trials: int,
+        seed: int,
+        out: str,
+        patience: int | None = None,
+        min_trials: int = 1,
+    ):
         optuna = _optuna()
         self.robot, self.plant, self.name, self.trials = robot, plant, name, trials
+        self.seed, self.patience, self.min_trials = seed, patience, min_trials
         fam = family(name)
         self.train = cases(robot, plant, "train")
-        self.folder = Path(out) / f"{robot}_{plant}" / name.replace(" ", "_")
+        self.folder = Path(out) / f"{robot}_{plant}" / name.replace(" ", "_") / f"seed{seed}"
         self.folder.mkdir(parents=True, exist_ok=True)
         self._dists = {
             k: optuna.distributions.FloatDistribution(lo, hi, log=True)
             for k, (lo, hi, _) in fam.space.items()
         }
         self._study = optuna.create_study(
-            direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed)
+            direction="minimize",
+            sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=STARTUP),
         )
         self._plan = _trial_plan(robot, plant, name, fam.space, seed)
         self.done = _stored_trials(self.folder, self._plan)
@@ -171,9 +232,27 @@ class FamilyTuning:
         self._asked: tuple[int, Any] | None = None
 
     @property
+    def stagnant(self) -> int:
+        """Trials since the best cost last improved (in the order of their numbers)."""
+        costs = [r["cost"] for r in sorted(self.done, key=lambda r: r["number"])]
+        if not costs:
+            return 0
+        best = min(range(len(costs)), key=lambda i: (costs[i], i))
+        return len(costs) - 1 - best
+
+    @property
+    def converged(self) -> bool:
+        """Whether the stopping rule (not the budget) ended the tuning."""
+        return (
+            self.patience is not None
+            and len(self.done) >= self.min_trials
+            and self.stagnant >= self.patience
+        )
+
+    @property
     def finished(self) -> bool:
-        """Whether the budget is spent."""
-        return len(self.done) >= self.trials
+        """Whether the budget is spent or the best cost has stopped improving."""
+        return len(self.done) >= self.trials or self.converged
 
     def ask(self) -> list[tuple[str, dict[str, float], Any]]:
         """The next trial's runs: one :func:`run_case` job per training case."""
@@ -200,17 +279,22 @@ class FamilyTuning:
         self.done.append(rec)
 
     def result(self) -> dict[str, Any]:
-        """The preset: the best trial's parameters and cost, and the for_robot point's cost."""
+        """The preset: the best trial's parameters and cost, the for_robot point's, the curve."""
         done = sorted(self.done, key=lambda r: r["number"])
-        best = min(done, key=lambda r: r["cost"])
+        best = min(done, key=lambda r: (r["cost"], r["number"]))
         return {
             "robot": self.robot,
             "plant": self.plant,
             "controller": self.name,
+            "seed": self.seed,
             "params": best["params"],
             "cost": best["cost"],
+            "best_trial": best["number"],
             "for_robot_cost": done[0]["cost"] if done[0]["number"] == 0 else math.nan,
             "trials": len(done),
+            "converged": self.converged,
+            "curve": [r["cost"] for r in done],
+            "binds": binding(self.name, best["params"]),
             "train_runs": len(self.train),
         }
 
@@ -231,11 +315,17 @@ def tune(
     controllers: Sequence[str] | None = None,
     trials: int = 16,
     seed: int = 0,
+    seeds: int = 1,
+    patience: int | None = None,
+    min_trials: int = 1,
     workers: int | None = None,
     command: str = "",
     progress: bool | None = None,
 ) -> dict[str, Any]:
     """Tune every controller on every robot and plant with the same budget; write the presets.
+
+    Each family is tuned ``seeds`` times (optimiser seeds ``seed``, ``seed + 1``, ...);
+    its preset is the best of them, and every seed's result is kept (``"seeds"``).
 
     Returns the presets document (also written to ``<out>/presets.json``).
     """
@@ -246,24 +336,42 @@ def tune(
         family(n)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= 100:
+        raise ArgumentError("seeds", seeds, "an integer in [1, 100]")
     tunings = [
-        FamilyTuning(r, p, n, trials, seed, str(out)) for r in robots for p in plants for n in names
+        FamilyTuning(r, p, n, trials, seed + k, str(out), patience, min_trials)
+        for r in robots
+        for p in plants
+        for n in names
+        for k in range(seeds)
     ]
     _run_trials(tunings, workers, progress)
-    results = [t.result() for t in tunings]
+    results = []
+    for i in range(0, len(tunings), seeds):
+        per_seed = [t.result() for t in tunings[i : i + seeds]]
+        best = min(per_seed, key=lambda r: (r["cost"], r["seed"]))
+        results.append({**best, "seeds": per_seed})
+    stop = (
+        f"until the best cost has not improved for {patience} trials (at least {min_trials}), "
+        f"at most {trials}"
+        if patience is not None
+        else f"{trials} trials"
+    )
     doc = {
         "provenance": {
             "command": command,
-            "budget": f"{trials} trials per controller, each on every training case",
+            "budget": f"per controller and optimiser seed: {stop}, each trial on every "
+            f"training case; {seeds} optimiser seed(s) per controller, the preset the best",
             "objective": OBJECTIVE,
-            "optimiser": "optuna TPESampler, log-scaled boxes around the for_robot point",
+            "optimiser": f"optuna TPESampler ({STARTUP} random start-up trials after the "
+            "for_robot point), log-scaled boxes around the for_robot point",
             "seed": seed,
             "date": datetime.date.today().isoformat(),
             "python": platform.python_version(),
         },
         "presets": results,
     }
-    doc = seal(doc, tuning_plan(robots, plants, names, trials, seed))
+    doc = seal(doc, tuning_plan(robots, plants, names, trials, seed, seeds, patience, min_trials))
     _write(out / "presets.json", doc)
     return doc
 
