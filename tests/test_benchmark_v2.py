@@ -139,6 +139,11 @@ def test_the_test_set_has_the_power_the_issue_asks_for():
     assert len({c.payload for c in faults}) == len(PAYLOADS["test"])
     assert {c.seed for c in faults} == set(TEST_SEEDS) and len(TEST_SEEDS) >= 5
     assert all(MOVE_UNTIL - c.onset >= 2.0 for c in faults)  # >= 2 s of motion left
+    # no coordinate is tied to the factor: every factor meets every payload, onset and seed
+    for f in {c.factor for c in faults}:
+        mine = [c for c in faults if c.factor == f]
+        assert {c.payload for c in mine} == set(range(len(PAYLOADS["test"])))
+        assert len({c.onset for c in mine}) >= 3 and {c.seed for c in mine} == set(TEST_SEEDS)
     train = cases("panda", "faithful", "train")
     assert {c.spread for c in train}.isdisjoint({c.spread for c in test})
 
@@ -261,4 +266,4 @@ def test_the_report_puts_the_simpler_winner_first_and_counts_aborts(tmp_path):
     verdict = text.split("## Verdict")[1].split("##")[0]
     assert "The simpler controller wins: CTC-PD" in verdict
     assert "The project's target is **not met**" in verdict
-    assert "trips no reflex: no (15 aborted runs: torque_rate 15)" in verdict
+    assert "trips no reflex: no (15 aborted recoverable runs: torque_rate 15; 0 aborted" in verdict

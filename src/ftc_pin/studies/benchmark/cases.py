@@ -264,7 +264,9 @@ def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: in
     arm = true_arm(key, split, payload, spread)
     if key == "panda":
         dist = DisturbanceSum((SigmoidFriction.panda(), dist))
-    actuators = Actuators(time_constant=1e-3, delay=1e-3)
+    # the drive saturates the total joint torque at the URDF's effort limit (physics); the
+    # robot's range rule (an abort) is on the wire command, as the other rules are
+    actuators = Actuators(effort_limit="urdf", time_constant=1e-3, delay=1e-3)
     sensors = Sensors(
         position_noise=2e-5,
         resolution=2.0 * np.pi / 2**19,
@@ -299,8 +301,9 @@ def cases(robot: str, plant: str, split: str) -> list[Case]:
     recoverable ones only (:func:`~ftc_pin.analysis.feasibility.check_feasible`
     on the true arm). Test: every joint x every
     :data:`TEST_FACTORS` x every :data:`TEST_PATHS` (126 faults on a 7-joint arm),
-    with the onsets, payloads, plant spreads and noise seeds cycling, and one
-    healthy run per path and payload.
+    with the onsets, payloads and noise seeds assigned so that every factor meets
+    every one of them across the joints and paths, a plant spread of its own per
+    fault, and one healthy run per path and payload.
     """
     n = model_of(robot).nv
     if split == "train":
@@ -325,20 +328,22 @@ def cases(robot: str, plant: str, split: str) -> list[Case]:
                 s = TEST_SEEDS[(p * n_pay + m) % len(TEST_SEEDS)]
                 out.append(Case(robot, plant, None, 1.0, 0.0, s, "test", path, m, 500 + m))
         k = 0
-        for path in TEST_PATHS:
+        for p, path in enumerate(TEST_PATHS):
             for j in range(n):
-                for f in TEST_FACTORS:
+                for fi, f in enumerate(TEST_FACTORS):
+                    # Latin-square-like indices: every factor meets every payload, onset and
+                    # seed across the joints and paths (none is tied to the factor)
                     out.append(
                         Case(
                             robot,
                             plant,
                             j,
                             f,
-                            TEST_ONSETS[k % len(TEST_ONSETS)],
-                            TEST_SEEDS[k % len(TEST_SEEDS)],
+                            TEST_ONSETS[(fi + j + 2 * p) % len(TEST_ONSETS)],
+                            TEST_SEEDS[(fi + 2 * j + p) % len(TEST_SEEDS)],
                             "test",
                             path,
-                            k % n_pay,
+                            (fi + j + p) % n_pay,
                             100 + k,
                         )
                     )

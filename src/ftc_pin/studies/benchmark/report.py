@@ -58,7 +58,8 @@ def evaluate_all(
             (labelled ``"tuned on <plant>"``).
         untuned: also run every controller's ``for_robot`` design (labelled untuned).
         fragile: rerun every faulted test case of the tuning plants with its noise
-            seed moved by :data:`FRAGILE_SEED_OFFSET` (rows with ``rerun = True``).
+            seed moved by :data:`FRAGILE_SEED_OFFSET` (rows with ``rerun = True``; not on
+            the ideal plant, which has no noise).
     """
     names = list(controllers or FAMILIES)
     items: list[tuple[str, dict, Any, str, bool]] = []
@@ -71,7 +72,7 @@ def evaluate_all(
                     if (r, source, n) in presets:
                         params = dict(presets[(r, source, n)])
                         items.append((n, params, c, label, False))
-                        if fragile and p in plants and c.joint is not None:
+                        if fragile and p in plants and p != "ideal" and c.joint is not None:
                             again = replace(c, seed=c.seed + FRAGILE_SEED_OFFSET)
                             items.append((n, params, again, label, True))
                     if untuned:
@@ -137,11 +138,15 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             if _key(r) in again and bool(again[_key(r)]["recovered"]) != bool(r["recovered"])
         ]
         reflexes: dict[str, int] = {}
-        for r in first:
+        for r in rec:
             if r["status"] == "aborted":
                 reflexes[r["reflex"]] = reflexes.get(r["reflex"], 0) + 1
         times = [float(r["recover_time"]) for r in rec if r["recovered"]]
-        done = [r for r in first if r["status"] == "ok"]
+
+        def share(col: str, runs: Sequence[Mapping[str, Any]] = first) -> float:
+            """The median over every run that got that far (the aborted ones too)."""
+            return _median([float(r[col]) for r in runs if math.isfinite(float(r[col]))])
+
         out.append(
             {
                 "robot": robot,
@@ -155,10 +160,14 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 "median rms |z| moving [rad]": bootstrap(rms, np.median) if rms.size else None,
                 "worst |z| moving [rad]": float(worst.max()) if worst.size else math.nan,
                 "median re-entry [s]": _median(times),
-                "aborted": sum(r["status"] == "aborted" for r in first),
+                "aborted": sum(r["status"] == "aborted" for r in rec),
                 "reflexes": reflexes,
-                "diverged": sum(r["status"] == "diverged" for r in first),
-                "failed": sum(r["status"] == "failed" for r in first),
+                "diverged": sum(r["status"] == "diverged" for r in rec),
+                "failed": sum(r["status"] == "failed" for r in rec),
+                "healthy aborted": sum(r["status"] == "aborted" for r in healthy),
+                "infeasible aborted": sum(
+                    r["status"] == "aborted" for r in faulted if not r["feasible"]
+                ),
                 "fragile": len(fragile),
                 "fragile cases": fragile,
                 "reruns": sum(_key(r) in again for r in rec),
@@ -167,16 +176,12 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                     (_err(r, "worst_motion") for r in healthy), default=math.nan
                 ),
                 "healthy jitter at rest [rad/s]": max(
-                    (
-                        float(r["jitter_rest"])
-                        for r in healthy
-                        if r["status"] == "ok" and math.isfinite(r["jitter_rest"])
-                    ),
+                    (float(r["jitter_rest"]) if r["status"] == "ok" else math.inf for r in healthy),
                     default=math.nan,
                 ),
-                "filter active": _median([float(r["filter_active"]) for r in done]),
-                "rate-limited": _median([float(r["rate_limited"]) for r in done]),
-                "median peak effort": _median([float(r["peak_effort"]) for r in done]),
+                "filter active": share("filter_active"),
+                "rate-limited": share("rate_limited"),
+                "median peak effort": share("peak_effort"),
                 "infeasible": _infeasible(faulted),
                 "_rec": {_key(r): r for r in rec},
             }
@@ -234,6 +239,8 @@ _COLS = (
     "diverged",
     "fragile",
     "healthy recovered",
+    "healthy aborted",
+    "infeasible aborted",
     "healthy worst |z| [rad]",
     "healthy jitter at rest [rad/s]",
     "filter active",
@@ -323,7 +330,7 @@ def _verdict(
         every = bf["recovered"] == bf["recoverable runs"]
         more = bf["recovered"] > bb["recovered"]
         lower = _med(bf) < _med(bb)
-        no_reflex = bf["aborted"] == 0
+        no_reflex = bf["aborted"] == 0 and bf["healthy aborted"] == 0
         met = every and more and lower and no_reflex and sig_m
         parts = [
             f"recovers every recoverable fault: {'yes' if every else 'no'} "
@@ -332,8 +339,9 @@ def _verdict(
             f"({bf['recovered']} against {bb['recovered']})",
             f"lower median error while moving: {'yes' if lower else 'no'} "
             f"({_med(bf):.3g} against {_med(bb):.3g} rad)",
-            f"trips no reflex: {'yes' if no_reflex else 'no'} ({bf['aborted']} aborted runs: "
-            f"{_fmt(bf['reflexes'])})",
+            f"trips no reflex: {'yes' if no_reflex else 'no'} ({bf['aborted']} aborted "
+            f"recoverable runs: {_fmt(bf['reflexes'])}; {bf['healthy aborted']} aborted healthy "
+            "runs)",
             f"significant (McNemar): {'yes' if sig_m else 'no'}",
         ]
         lines.append(
@@ -386,10 +394,14 @@ def write_report(
         "- **RMS / worst |z| moving**: of max_i |z_i| from the fault onset to the end of the "
         "motion. **Re-entry**: time from the onset to the recovery. **Jitter at rest**: the "
         "largest true joint speed once the reference has stopped, over the healthy runs.",
+        "- **Aborted**, **reflexes**, **diverged** count the recoverable faulted runs; "
+        "**healthy aborted** and **infeasible aborted** the others. A healthy run that "
+        "aborted counts as an infinite jitter at rest.",
         "- **Filter active**: median fraction of periods in which the low-pass moved a "
         "command by more than 1 % of the joint's effort limit; **rate-limited**: median "
         "fraction of periods in which libfranka's rate limiter bound (only on the "
-        "rate-limited plant; elsewhere the first such period is the reflex).",
+        "rate-limited plant; elsewhere the first such period is the reflex); both over "
+        "every run, up to its end or its abort.",
         "- **Fragile**: recoverable faults whose verdict flips when run again with another "
         "noise seed; counted as in the first run.",
         "- Counts are over the physically recoverable faulted test runs; brackets are 95 % "
