@@ -1,0 +1,37 @@
+"""``ftc-pin benchmark`` end to end on the smallest plan: tune, judge, report, reuse."""
+
+from __future__ import annotations
+
+import json
+
+from ftc_pin.cli import main
+
+
+def test_the_benchmark_command_tunes_judges_and_writes_its_page(tmp_path, capsys):
+    out, doc = tmp_path / "out", tmp_path / "benchmark.md"
+    argv = [
+        "benchmark",
+        "--robots", "two_link",
+        "--plants", "ideal",
+        "--transfer-plants", "ideal",
+        "--controllers", "CTC-PD",
+        "--trials", "2", "--min-trials", "1", "--patience", "1", "--seeds", "2",
+        "--workers", "1",
+        "--out", str(out),
+        "--doc", str(doc),
+    ]  # fmt: skip
+    assert main(argv) == 0
+    presets = json.loads((out / "presets.json").read_text())
+    (p,) = presets["presets"]
+    assert [s["seed"] for s in p["seeds"]] == [0, 1]
+    assert all(s["trials"] <= 2 and s["converged"] in (True, False) for s in p["seeds"])
+    assert p["cost"] == min(s["cost"] for s in p["seeds"])
+    text = doc.read_text()
+    assert "## Verdict" in text and "## two_link, ideal plant, tuned" in text
+    assert (tmp_path / "benchmark" / "tuning_curves.png").stat().st_size > 1000
+    # the stored rows are reused for the page, and refused once edited
+    assert main([*argv, "--report-only"]) == 0
+    csv = out / "held_out.csv"
+    csv.write_text(csv.read_text().replace("two_link", "two_link "))
+    assert main([*argv, "--report-only"]) != 0
+    assert "edited after it was computed" in capsys.readouterr().err
