@@ -27,7 +27,8 @@ from ftc_pin.studies.benchmark.cases import (
     model_of,
     reference_of,
 )
-from ftc_pin.studies.benchmark.report import pairwise, summarize, write_report
+from ftc_pin.studies.benchmark.page import write_report
+from ftc_pin.studies.benchmark.report import pairwise, summarize
 from ftc_pin.studies.benchmark.tune import FamilyTuning, binding
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
 

@@ -17,6 +17,14 @@ every e in (0, 2), and the observer's first-order filter (bandwidth K_O) slows
 it to the observer's time constant. This is a disturbance-observer design: it
 compensates a fault without naming it; :mod:`ftc_pin.diagnosis` names it.
 
+On a robot whose reflexes stop a fast change of the command (the Panda's
+1000 N m/s), ``rate_limit`` [N m/s] bounds how fast the fed-forward
+compensation may change: c_k = c_{k-1} + clip(r_{k-1} - c_{k-1}, +-rate_limit dt),
+tau_cmd,k = sat(tau_nom,k - c_k). The residual estimates the mismatch of the
+command actually sent, so a slower compensation does not wind up; a sudden
+loss is then compensated within (1/e - 1) |tau| / rate_limit seconds instead
+of the observer's time constant, leaving the rest of the rate to the law.
+
 Give the observer the nominal drive model (``drive=``, e.g. a preset's
 :class:`~ftc_pin.plant.Actuators`) on a plant with delay, lag or rate limits,
 so that the drive's own dynamics are not taken for a fault.
@@ -44,10 +52,14 @@ class ObserverCompensated(Controller):
         gain: the observer's bandwidth K_O [1/s], one or per joint.
         drive: the nominal drive model the observer assumes (None: ideal drives).
         clip_to_effort: clip the compensated torque to the URDF effort limits.
+        rate_limit: the largest change of the compensation per second [N m/s]
+            (None: the residual is fed forward as it is).
 
     Attributes:
         observer: the momentum observer.
         residual: the last residual r [N m] (a copy).
+        compensation: the last fed-forward compensation c [N m] (a copy; equal to
+            the residual of the period before without ``rate_limit``).
     """
 
     def __init__(
@@ -57,9 +69,18 @@ class ObserverCompensated(Controller):
         *,
         drive: Actuators | None = None,
         clip_to_effort: bool = True,
+        rate_limit: float | None = None,
     ) -> None:
         if not isinstance(inner, Controller):
             raise GainError("inner", inner, "a Controller to compensate")
+        if rate_limit is not None:
+            ok = isinstance(rate_limit, (int, float, np.integer, np.floating)) and not isinstance(
+                rate_limit, (bool, np.bool_)
+            )
+            if not (ok and np.isfinite(rate_limit) and rate_limit > 0):
+                raise GainError("rate_limit", rate_limit, "a rate > 0 N m/s, or None")
+            rate_limit = float(rate_limit)
+        self.rate_limit = rate_limit
         super().__init__(inner.robot, inner.dt)
         if clip_to_effort and not np.all(np.isfinite(inner.robot.effort_limit)):
             raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
@@ -81,7 +102,7 @@ class ObserverCompensated(Controller):
     def __reduce__(self):
         return (
             _rebuild,
-            (self.inner, self.observer.gain, self.observer.drive, self._clip),
+            (self.inner, self.observer.gain, self.observer.drive, self._clip, self.rate_limit),
         )
 
     def reset(self) -> None:
@@ -89,18 +110,29 @@ class ObserverCompensated(Controller):
         self.inner.reset()
         self.observer.reset()
         self._r = np.zeros(self._n)
+        self._c = np.zeros(self._n)
 
     @property
     def residual(self) -> np.ndarray:
         return self._r.copy()
 
+    @property
+    def compensation(self) -> np.ndarray:
+        return self._c.copy()
+
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
-        return (*self.inner.state_layout(), ("residual", (self._n,)))
+        layout = (*self.inner.state_layout(), ("residual", (self._n,)))
+        if self.rate_limit is not None:
+            layout = (*layout, ("compensation", (self._n,)))
+        return layout
 
     def state_vector(self, out: np.ndarray) -> None:
-        width = out.size - self._n
+        own = self._n * (1 if self.rate_limit is None else 2)
+        width = out.size - own
         self.inner.state_vector(out[:width])
-        out[width:] = self._r
+        out[width : width + self._n] = self._r
+        if self.rate_limit is not None:
+            out[width + self._n :] = self._c
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         chk = self.robot.check_vector
@@ -112,7 +144,12 @@ class ObserverCompensated(Controller):
         """The law's torque minus the residual; one set of dynamics terms for both."""
         if terms is None:
             terms = self._terms(q, v, self.needs_minv)
-        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms) - self._r
+        if self.rate_limit is None:
+            self._c = self._r
+        else:
+            step = self.rate_limit * self.dt
+            self._c = self._c + np.clip(self._r - self._c, -step, step)
+        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms) - self._c
         if self._clip:  # np.clip(tau, -lim, lim, out=tau), compiled
             saturate(tau, self._limit, tau, self._over)
         self._r = self.observer.update(q, v, tau, check=False, terms=terms if self._share else None)
@@ -120,5 +157,11 @@ class ObserverCompensated(Controller):
         return tau
 
 
-def _rebuild(inner: Controller, gain: np.ndarray, drive: Actuators | None, clip: bool):
-    return ObserverCompensated(inner, gain, drive=drive, clip_to_effort=clip)
+def _rebuild(
+    inner: Controller,
+    gain: np.ndarray,
+    drive: Actuators | None,
+    clip: bool,
+    rate_limit: float | None = None,
+):
+    return ObserverCompensated(inner, gain, drive=drive, clip_to_effort=clip, rate_limit=rate_limit)

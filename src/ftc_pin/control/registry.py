@@ -128,6 +128,7 @@ DESIGN_OPTIONS = (
     "default_effort",
     "latency",
     "latency_phase",
+    "bandwidth",
 )
 
 

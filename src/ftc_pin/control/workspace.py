@@ -22,7 +22,19 @@ on :func:`design`. The derivation, per joint i:
      for more than the joint's effort limit, kp_i h_i e_sat <= tau_max,i, so
      omega_i <= sqrt(tau_max,i / (h_i e_sat)).
 
-   omega_i is the smaller of the two (and at most ``omega_max``).
+   omega_i is the smallest of these (and at most ``omega_max``).
+
+   With ``bandwidth="uniform"`` every joint gets the smallest omega_i. That is
+   the design to use when actuators may lose effectiveness. Under a loss E =
+   diag(e_1, ..., e_n) the computed-torque error dynamics become
+   z'' + M (Kd z' + Kp z) = 0 with M = H^-1 E H. M is similar to E, so with
+   gains that are the same on every joint (Kp = omega^2 I) the poles stay where
+   the e_i omega^2 put them, stable for every e_i > 0. With per-joint gains
+   the product M diag(omega_i^2) can have eigenvalues with a negative real
+   part when strongly coupled joints have different bandwidths. On the Panda
+   at its home pose (joints 1 and 3 almost coaxial) a loss on joint 3 with
+   e <= 0.6 makes the per-joint design unstable
+   (``tests/test_uniform_bandwidth.py``).
 3. **Robust gains** of the sliding-mode laws are a fraction ``robust_fraction``
    (default 0.1) of the effort limit, k_i = 0.1 tau_max,i, and their boundary
    layer is sized to the period, phi_i = 2 dt m_i k_i: one period of switching
@@ -45,6 +57,7 @@ from ..exceptions import ArgumentError, GainError
 from ..robot.model import Robot
 
 __all__ = [
+    "BANDWIDTHS",
     "Design",
     "WorkspaceStats",
     "design",
@@ -52,6 +65,10 @@ __all__ = [
     "layer_scale_bound",
     "workspace_stats",
 ]
+
+
+#: the bandwidth designs of :func:`design`
+BANDWIDTHS = ("per_joint", "uniform")
 
 
 @dataclass(frozen=True)
@@ -124,9 +141,17 @@ def design(
     default_effort: float = 100.0,
     latency: float = 0.0,
     latency_phase: float = 0.2,
+    bandwidth: str = "per_joint",
 ) -> Design:
-    """The per-joint bandwidth, robust gain and boundary layer of ``robot`` at period ``dt``."""
+    """The per-joint bandwidth, robust gain and boundary layer of ``robot`` at period ``dt``.
+
+    ``bandwidth``: ``"per_joint"`` (each joint its own limit) or ``"uniform"``
+    (every joint the smallest; robust to a loss of effectiveness on coupled
+    joints, module docstring).
+    """
     dt = _real("dt", dt, "a control period > 0 s")
+    if bandwidth not in BANDWIDTHS:
+        raise GainError("bandwidth", bandwidth, " or ".join(map(repr, BANDWIDTHS)))
     omega_dt, omega_max, saturation_error, robust_fraction, default_effort, latency_phase = (
         _real(name, value, "a number > 0")
         for name, value in (
@@ -146,6 +171,8 @@ def design(
     omega = np.minimum(omega, omega_max)
     if latency > 0:
         omega = np.minimum(omega, latency_phase / latency)
+    if bandwidth == "uniform":
+        omega = np.full_like(omega, omega.min())
     robust = robust_fraction * effort
     layer = 2.0 * dt * np.asarray(st.minv_max) * robust
     return Design(omega, effort, robust, layer, st)

@@ -4,7 +4,9 @@
 pose (one sinusoid per joint, amplitude, frequency and phase drawn from the
 path's seed), at full amplitude until :data:`MOVE_UNTIL`, brought to rest by a
 minimum-jerk fade over :data:`FADE` and held for :data:`REST`: a fault starts
-between 1.0 and 2.8 s, so at least 2.2 s of motion is left to recover in.
+between 1.0 and 2.8 s, so at least 2.2 s of motion is left to recover in. The
+fade takes 1 s: a 0.5 s fade asked for up to 9 rad/s^2 and 1.1 rad/s, five
+times the motion's acceleration, and stopping that fast tripped the reflexes.
 The run starts on the path (q0, v0 = q_d(0), q_d'(0)); 1 kHz control.
 
 **Plants** (:data:`PLANTS`):
@@ -27,9 +29,11 @@ The run starts on the path (q0, v0 = q_d(0), q_d'(0)); 1 kHz control.
 
 **Faults** are loss-of-effectiveness steps. The training set and the test set
 are disjoint in every coordinate that a tuner could overfit: other paths,
-payloads, factors, onsets, plant spreads and noise seeds. Both sets fault every
-joint (the test set on the heavily loaded shoulder and elbow too), so joints are
-not disjoint. Healthy runs are in both sets and are reported apart.
+payloads, factors, onsets, plant spreads and noise seeds. Joints are not
+disjoint: the test set faults every joint, the training set the shoulder and
+elbow (:data:`TRAIN_JOINTS`, where the previous benchmark's aborts were), where
+its fault is physically recoverable. Healthy runs are in both
+sets and are reported apart.
 """
 
 from __future__ import annotations
@@ -39,7 +43,12 @@ from functools import lru_cache
 
 import numpy as np
 
-from ...disturbances import DisturbanceSum, SigmoidFriction, SinusoidalVelocityDisturbance
+from ...disturbances import (
+    Disturbance,
+    DisturbanceSum,
+    SigmoidFriction,
+    SinusoidalVelocityDisturbance,
+)
 from ...exceptions import GainError
 from ...faults.spec import make_fault
 from ...plant.actuators import Actuators
@@ -66,7 +75,7 @@ __all__ = [
 #: control period of every benchmark run [s]
 DT = 1e-3
 #: full-amplitude motion until [s], the fade to rest [s], the rest [s]
-MOVE_UNTIL, FADE, REST = 5.0, 0.5, 1.0
+MOVE_UNTIL, FADE, REST = 5.0, 1.0, 1.0
 DURATION = MOVE_UNTIL + FADE + REST
 PLANTS = ("ideal", "faithful", "faithful_limited")
 
@@ -226,7 +235,7 @@ class Rig:
     """What a plant is made of, for one case: the true arm, drive, sensors and the robot's rules."""
 
     plant: Robot
-    disturbance: object
+    disturbance: Disturbance
     actuators: Actuators | None
     sensors: Sensors | None
     safety: SafetyLimits | None
@@ -287,8 +296,9 @@ TEST_PATHS = (1, 2, 3)
 TEST_SEEDS = (11, 12, 13, 14, 15)
 #: the training set: one factor, one onset, one path, one payload, one seed (none in the test)
 TRAIN_FACTOR, TRAIN_ONSET, TRAIN_PATH, TRAIN_SEED = 0.67, 1.9, 100, 1
-#: the joints the training set faults (of a 7-joint arm: 2, 4, 6, 7; all of a smaller one)
-TRAIN_JOINTS = (1, 3, 5, 6)
+#: the joints the training set faults, where the fault is recoverable: the shoulder and
+#: elbow (joints 1 to 4, where the previous benchmark's aborts were); all of a smaller arm
+TRAIN_JOINTS = (0, 1, 2, 3)
 #: the fragility rerun adds this to a test case's noise seed
 FRAGILE_SEED_OFFSET = 1000
 
@@ -312,8 +322,9 @@ def cases(robot: str, plant: str, split: str) -> list[Case]:
         out = [Case(robot, plant, None, 1.0, 0.0, TRAIN_SEED, "train", TRAIN_PATH, 0, 1)]
         joints = [j for j in TRAIN_JOINTS if j < n] if n > max(TRAIN_JOINTS) else range(n)
         for j in joints:
-            c = Case(robot, plant, j, TRAIN_FACTOR, TRAIN_ONSET, TRAIN_SEED, "train", TRAIN_PATH)
-            c = Case(**{**c.__dict__, "spread": 1})
+            c = Case(
+                robot, plant, j, TRAIN_FACTOR, TRAIN_ONSET, TRAIN_SEED, "train", TRAIN_PATH, 0, 1
+            )
             rig = c.rig()
             if check_feasible(
                 rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance

@@ -15,8 +15,10 @@ from ...argtypes import out_dir, positive_int, seed
 from ...exceptions import FtcPinError
 from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
+from .curves import tuning_figure
 from .families import DEFAULT_FAMILIES, FAMILIES
-from .report import evaluate_all, summarize, tuning_figure, write_report
+from .page import write_report
+from .report import evaluate_all, summarize
 from .tune import MAX_TRIALS, load_presets, tune, tuning_plan
 
 __all__ = ["add_parsers"]

@@ -3,7 +3,13 @@
 The ``+ observer`` families are the active fault-tolerant versions: the same
 law with the momentum observer's residual fed forward
 (:class:`~ftc_pin.active.ObserverCompensated`), its bandwidth K_O one
-more tuned parameter.
+more tuned parameter, the compensation's rate bounded by
+:data:`COMPENSATION_RATE`.
+
+Every family is designed with the same bandwidth on every joint
+(``bandwidth="uniform"``, :mod:`ftc_pin.control.workspace`): with per-joint
+bandwidths a loss of effectiveness on one of two coupled joints (the Panda's
+joints 1 and 3) makes the computed-torque part of every law unstable.
 
 Every family is a kind of the one controller registry
 (:mod:`ftc_pin.control.registry`) built by its ``for_robot`` design
@@ -26,7 +32,13 @@ from ...exceptions import GainError
 from ...plant.actuators import Actuators
 from ...robot.model import Robot
 
-__all__ = ["DEFAULT_FAMILIES", "FAMILIES", "Family", "family"]
+__all__ = ["COMPENSATION_RATE", "DEFAULT_FAMILIES", "DESIGN", "FAMILIES", "Family", "family"]
+
+#: the ``for_robot`` design options of every family (module docstring)
+DESIGN: Mapping[str, object] = {"bandwidth": "uniform"}
+#: the largest rate of an active family's compensation [N m/s]: 60 % of the Panda's
+#: 1000 N m/s torque-rate reflex, the rest left to the law
+COMPENSATION_RATE = 600.0
 
 #: a parameter: (low, high, default), searched on a log scale
 Space = Mapping[str, tuple[float, float, float]]
@@ -74,12 +86,13 @@ class Family:
         if unknown:
             raise GainError(f"params.{unknown[0]}", p[unknown[0]], f"one of {list(self.space)}")
         opts = {self.options[k]: float(v) for k, v in p.items() if k in self.options}
+        opts.update(DESIGN)
         opts.update(self.fixed)
         if latency:
             opts["latency"] = latency
         ctrl = build_controller(self.kind, robot, dt, "for_robot", opts)
         if self.active:
-            ctrl = ObserverCompensated(ctrl, p["K_O"], drive=drive)
+            ctrl = ObserverCompensated(ctrl, p["K_O"], drive=drive, rate_limit=COMPENSATION_RATE)
         return ctrl
 
 
