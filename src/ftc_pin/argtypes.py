@@ -60,6 +60,20 @@ def listen_host(text: str) -> str:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def scheduler_address(text: str) -> str:
+    """``scheme://host:port``, checked before the study starts."""
+    import re
+
+    m = re.fullmatch(r"([a-z][a-z0-9+.-]*)://(\[[^\]]+\]|[^\s:/\[\]]+):(\d+)/?", text.strip())
+    if m is None:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a Dask scheduler address; expected tcp://HOST:PORT"
+        )
+    if not 0 < int(m.group(3)) < 65536:
+        raise argparse.ArgumentTypeError(f"{text!r}: port {m.group(3)} is not in 1..65535")
+    return text.strip()
+
+
 def out_dir(text: str) -> str:
     """A folder we can create or write into (``--out``): :func:`check_out_dir` as a type."""
     try:

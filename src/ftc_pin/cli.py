@@ -12,6 +12,7 @@ from pathlib import Path
 from .argtypes import check_out_dir as _check_out_dir
 from .argtypes import check_out_file as _check_out_file
 from .argtypes import listen_host, positive_float, positive_int
+from .argtypes import scheduler_address as _scheduler_address
 from .argtypes import why as _why
 from .exceptions import FtcPinError
 from .robot.loading import BUNDLED_ROBOTS, load_robot
@@ -217,20 +218,6 @@ def _fps(text: str) -> float:
     if x > 240:
         raise argparse.ArgumentTypeError(f"{text}: expected at most 240 frames per second")
     return x
-
-
-def _scheduler_address(text: str) -> str:
-    """``scheme://host:port``, checked before the campaign starts."""
-    import re
-
-    m = re.fullmatch(r"([a-z][a-z0-9+.-]*)://(\[[^\]]+\]|[^\s:/\[\]]+):(\d+)/?", text.strip())
-    if m is None:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a Dask scheduler address; expected tcp://HOST:PORT"
-        )
-    if not 0 < int(m.group(3)) < 65536:
-        raise argparse.ArgumentTypeError(f"{text!r}: port {m.group(3)} is not in 1..65535")
-    return text.strip()
 
 
 def _report_parser() -> argparse.ArgumentParser:

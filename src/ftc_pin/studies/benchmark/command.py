@@ -10,8 +10,9 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-from ...argtypes import out_dir, positive_int, seed
+from ...argtypes import out_dir, positive_float, positive_int, scheduler_address, seed
 from ...exceptions import FtcPinError
 from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
@@ -70,7 +71,23 @@ def _common(p: argparse.ArgumentParser) -> None:
         default="benchmark-out",
         help="work folder (default: benchmark-out)",
     )
-    p.add_argument("--workers", type=positive_int, default=None, help="processes (default: all)")
+    p.add_argument(
+        "--workers", type=positive_int, default=None, help="local processes (default: all)"
+    )
+    p.add_argument(
+        "--scheduler",
+        type=scheduler_address,
+        default=None,
+        help="run on the Dask cluster at this address, tcp://host:8786 (same results)",
+    )
+    p.add_argument(
+        "--scheduler-timeout",
+        type=positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="with --scheduler: give up if the scheduler does not answer within this time "
+        "(default: 10)",
+    )
     p.add_argument(
         "--trials",
         type=_trials,
@@ -95,6 +112,18 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=seed, default=0, help="the first optimiser seed (0 to 2**32 - 1)")
 
 
+def _where(args: argparse.Namespace) -> dict[str, Any]:
+    """Where the runs go: ``workers``, or the Dask ``scheduler`` (checked together)."""
+    if args.scheduler_timeout is not None and args.scheduler is None:  # it would be ignored
+        raise FtcPinError(
+            f"--scheduler-timeout {args.scheduler_timeout:g} without --scheduler: it bounds the "
+            "wait for a Dask scheduler, and without one the runs are local; add --scheduler "
+            "tcp://HOST:PORT or drop --scheduler-timeout"
+        )
+    timeout = 10.0 if args.scheduler_timeout is None else args.scheduler_timeout
+    return {"workers": args.workers, "scheduler": args.scheduler, "scheduler_timeout": timeout}
+
+
 def _tune(args: argparse.Namespace) -> int:
     command = "ftc-pin " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     doc = tune(
@@ -107,7 +136,7 @@ def _tune(args: argparse.Namespace) -> int:
         seeds=args.seeds,
         patience=args.patience,
         min_trials=args.min_trials,
-        workers=args.workers,
+        **_where(args),
         command=command,
     )
     for p in doc["presets"]:
@@ -244,16 +273,18 @@ def _presets_current(path: Path, plan: str) -> bool:
 
 
 def _canonical_command(argv: list[str]) -> str:
-    """The command that regenerates the page (without --log and --report-only)."""
+    """The command that regenerates the page (without --log, --report-only and where the runs
+    went: --scheduler, --scheduler-timeout; the results do not depend on them)."""
     out, skip = [], False
+    valued = ("--log", "--scheduler", "--scheduler-timeout")
     for a in argv:
         if skip:
             skip = False
             continue
-        if a == "--log":
+        if a in valued:
             skip = True
             continue
-        if a.startswith("--log=") or a == "--report-only":
+        if a.startswith(tuple(f"{v}=" for v in valued)) or a == "--report-only":
             continue
         out.append(a)
     return "ftc-pin " + " ".join(shlex.quote(a) for a in out)
@@ -294,7 +325,7 @@ def _benchmark(args: argparse.Namespace) -> int:
                 seeds=args.seeds,
                 patience=args.patience,
                 min_trials=args.min_trials,
-                workers=args.workers,
+                **_where(args),
                 command=command,
             )
             timing["tune_s"] = time.perf_counter() - t_tune
@@ -307,7 +338,7 @@ def _benchmark(args: argparse.Namespace) -> int:
             transfer_plants=[p for p in args.transfer_plants if p not in args.plants],
             untuned=args.untuned,
             fragile=not args.no_fragile,
-            workers=args.workers,
+            **_where(args),
         )
         if args.untuned_robots:
             rows += evaluate_all(
@@ -317,7 +348,7 @@ def _benchmark(args: argparse.Namespace) -> int:
                 controllers=args.controllers,
                 untuned=True,
                 fragile=False,
-                workers=args.workers,
+                **_where(args),
             )
         _write_held_out(out, rows, _held_out_plan(args, json.loads(presets_path.read_text())))
         timing["eval_s"] = time.perf_counter() - t_eval

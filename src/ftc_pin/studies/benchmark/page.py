@@ -213,7 +213,14 @@ def write_report(
         "noise seed; counted as in the first run.",
         "- Counts are over the physically recoverable faulted test runs; brackets are 95 % "
         "bootstrap intervals (2000 resamples, seeded); the paired tests compare two "
-        "controllers on the same runs.",
+        "controllers on the same runs. Their p-values are not corrected for the number of "
+        f"pairs compared: with Bonferroni over the 10 pairs of five controllers, p < "
+        f"{ALPHA / 10:g} is the threshold.",
+        "- **Tuned**: each controller with the preset tuned on that plant; **tuned on P**: "
+        "the presets tuned on plant P, unchanged, on another plant (do they transfer?); "
+        "**untuned**: the `for_robot` design.",
+        "- The **best** controller of a group recovers the most faults; ties go to the "
+        "lower median RMS error while moving.",
         "",
         "## Verdict",
         "",

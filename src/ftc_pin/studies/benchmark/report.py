@@ -45,6 +45,8 @@ def evaluate_all(
     untuned: bool = False,
     fragile: bool = True,
     workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_timeout: float = 10.0,
     progress: bool | None = None,
 ) -> list[dict[str, Any]]:
     """Rows of every controller on every test case.
@@ -58,6 +60,8 @@ def evaluate_all(
         fragile: rerun every faulted test case of the tuning plants with its noise
             seed moved by :data:`FRAGILE_SEED_OFFSET` (rows with ``rerun = True``; not on
             the ideal plant, which has no noise).
+        workers, scheduler, scheduler_timeout: local processes, or a Dask cluster
+            (:class:`~ftc_pin.studies.runner.Runner`); the rows are the same.
     """
     names = list(controllers or FAMILIES)
     items: list[tuple[str, dict, Any, str, bool]] = []
@@ -79,7 +83,14 @@ def evaluate_all(
     jobs = [(n, params, c) for n, params, c, _, _ in items]
     costs = [c.cost() for _, _, c in jobs]
     for i, row in run_all(
-        run_case, jobs, workers=workers, desc="held-out", progress=progress, cost=costs
+        run_case,
+        jobs,
+        workers=workers,
+        scheduler=scheduler,
+        scheduler_timeout=scheduler_timeout,
+        desc="held-out",
+        progress=progress,
+        cost=costs,
     ):
         row["tuning"] = items[i][3]
         row["rerun"] = items[i][4]

@@ -319,6 +319,8 @@ def tune(
     patience: int | None = None,
     min_trials: int = 1,
     workers: int | None = None,
+    scheduler: str | None = None,
+    scheduler_timeout: float = 10.0,
     command: str = "",
     progress: bool | None = None,
 ) -> dict[str, Any]:
@@ -326,6 +328,8 @@ def tune(
 
     Each family is tuned ``seeds`` times (optimiser seeds ``seed``, ``seed + 1``, ...);
     its preset is the best of them, and every seed's result is kept (``"seeds"``).
+    The training runs go to ``workers`` local processes, or to the Dask cluster at
+    ``scheduler`` (``tcp://host:8786``): the trials, and so the presets, are the same.
 
     Returns the presets document (also written to ``<out>/presets.json``).
     """
@@ -345,7 +349,7 @@ def tune(
         for n in names
         for k in range(seeds)
     ]
-    _run_trials(tunings, workers, progress)
+    _run_trials(tunings, workers, progress, scheduler, scheduler_timeout)
     results = []
     for i in range(0, len(tunings), seeds):
         per_seed = [t.result() for t in tunings[i : i + seeds]]
@@ -376,7 +380,13 @@ def tune(
     return doc
 
 
-def _run_trials(tunings: Sequence[FamilyTuning], workers: int | None, progress: bool | None):
+def _run_trials(
+    tunings: Sequence[FamilyTuning],
+    workers: int | None,
+    progress: bool | None,
+    scheduler: str | None = None,
+    scheduler_timeout: float = 10.0,
+):
     """Every family's trials on one pool: a family's next trial starts when its last run is in.
 
     The pool holds the training runs of one trial of every unfinished family (the
@@ -407,7 +417,9 @@ def _run_trials(tunings: Sequence[FamilyTuning], workers: int | None, progress: 
     first = [x for ti, t in enumerate(tunings) if not t.finished for x in trial_jobs(ti)]
     first.sort(key=lambda kv: -kv[1][2].cost())
     try:
-        with Runner(workers=workers) as runner:
+        with Runner(
+            workers=workers, scheduler=scheduler, scheduler_timeout=scheduler_timeout
+        ) as runner:
             for _ in runner.stream(run_case, first, more):
                 pass
     finally:
