@@ -27,13 +27,20 @@ DT = 1e-3
 LATENCY = 4.6e-3  # the faithful Panda's loop latency (benchmark cases)
 
 
-def _closed_loop(panda, omega, e3):
-    """M diag(omega^2) with M = H^-1 E H: the stiffness of the computed-torque error
-    dynamics z'' + M (Kd z' + Kp z) = 0 under a loss e3 on joint 3."""
+def _state_matrix(panda, omega, joint, e, zeta=1.0):
+    """[[0, I], [-M Kp, -M Kd]] with M = H^-1 E H: the computed-torque error dynamics
+    z'' + M (Kd z' + Kp z) = forcing under a loss e on ``joint``, H held at home."""
+    n = panda.nv
     H = panda.mass_matrix(PANDA_HOME)
-    E = np.eye(panda.nv)
-    E[2, 2] = e3
-    return np.linalg.solve(H, E @ H) @ np.diag(omega**2)
+    E = np.eye(n)
+    E[joint, joint] = e
+    M = np.linalg.solve(H, E @ H)
+    Kp, Kd = np.diag(omega**2), np.diag(2 * zeta * omega)
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-M @ Kp, -M @ Kd]])
+
+
+def _growth(A):
+    return float(np.linalg.eigvals(A).real.max())
 
 
 def test_uniform_design_gives_every_joint_the_smallest_bandwidth(panda):
@@ -44,17 +51,29 @@ def test_uniform_design_gives_every_joint_the_smallest_bandwidth(panda):
     np.testing.assert_array_equal(uni.layer, per.layer)  # only the bandwidth changes
 
 
-@pytest.mark.parametrize("e3", [0.2, 0.35, 0.5, 0.6])
-def test_per_joint_bandwidths_are_unstable_under_a_loss_on_coupled_joints(panda, e3):
+@pytest.mark.parametrize(("joint", "e"), [(2, 0.2), (2, 0.5), (2, 0.75), (3, 0.2)])
+def test_per_joint_bandwidths_are_unstable_under_a_loss_on_coupled_joints(panda, joint, e):
     """At the Panda's home pose joints 1 and 3 are almost coaxial: with per-joint
-    bandwidths the stiffness matrix has an eigenvalue with a negative real part
-    (an unstable mode), with the uniform one its eigenvalues are omega^2 e_i."""
+    bandwidths the error dynamics have an eigenvalue in the right half-plane (losses on
+    joint 3 up to e = 0.78, on joint 4 up to 0.32); with the uniform one they decouple
+    into s^2 + 2 zeta omega e_i s + omega^2 e_i, stable, with the roots of each."""
     per = design(panda, DT, latency=LATENCY).omega
     uni = design(panda, DT, latency=LATENCY, bandwidth="uniform").omega
-    assert np.linalg.eigvals(_closed_loop(panda, per, e3)).real.min() < 0
-    lam = np.sort(np.linalg.eigvals(_closed_loop(panda, uni, e3)).real)
-    expect = np.sort(uni**2 * np.r_[1.0, 1.0, e3, 1.0, 1.0, 1.0, 1.0])
-    np.testing.assert_allclose(lam, expect, rtol=1e-8)
+    assert _growth(_state_matrix(panda, per, joint, e)) > 0
+    lam = np.linalg.eigvals(_state_matrix(panda, uni, joint, e))
+    w = uni[0]
+    gains = np.ones(panda.nv)
+    gains[joint] = e
+    expect = np.concatenate([np.roots([1.0, 2 * w * g, w**2 * g]) for g in gains])
+    np.testing.assert_allclose(np.sort_complex(lam), np.sort_complex(expect), rtol=1e-6)
+    assert lam.real.max() < 0
+
+
+def test_healthy_and_mild_losses_are_stable_with_per_joint_bandwidths_too(panda):
+    per = design(panda, DT, latency=LATENCY).omega
+    assert _growth(_state_matrix(panda, per, 2, 1.0)) < 0
+    assert _growth(_state_matrix(panda, per, 2, 0.85)) < 0
+    assert _growth(_state_matrix(panda, per, 3, 0.5)) < 0
 
 
 def test_uniform_bandwidth_keeps_a_computed_torque_loop_stable_after_the_loss(panda):
@@ -75,9 +94,10 @@ def test_uniform_bandwidth_keeps_a_computed_torque_loop_stable_after_the_loss(pa
     assert worst["per_joint"] > 5.0
 
 
-def test_an_unknown_bandwidth_is_refused_by_name(panda):
+@pytest.mark.parametrize("bad", ["equal", None, np.array(["uniform"]), 1.0])
+def test_an_unknown_bandwidth_is_refused_by_name(panda, bad):
     with pytest.raises(GainError, match="bandwidth"):
-        design(panda, DT, bandwidth="equal")
+        design(panda, DT, bandwidth=bad)
 
 
 def _run_compensated(two_link, rate_limit):
@@ -135,3 +155,5 @@ def test_the_rate_limit_survives_pickling(two_link):
     ctrl = ObserverCompensated(ComputedTorquePD.for_robot(two_link, DT), 50.0, rate_limit=600.0)
     back = pickle.loads(pickle.dumps(ctrl))
     assert back.rate_limit == 600.0
+    with pytest.raises(AttributeError):  # the state layout depends on it
+        back.rate_limit = 10.0

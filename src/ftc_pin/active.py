@@ -21,9 +21,10 @@ On a robot whose reflexes stop a fast change of the command (the Panda's
 1000 N m/s), ``rate_limit`` [N m/s] bounds how fast the fed-forward
 compensation may change: c_k = c_{k-1} + clip(r_{k-1} - c_{k-1}, +-rate_limit dt),
 tau_cmd,k = sat(tau_nom,k - c_k). The residual estimates the mismatch of the
-command actually sent, so a slower compensation does not wind up; a sudden
-loss is then compensated within (1/e - 1) |tau| / rate_limit seconds instead
-of the observer's time constant, leaving the rest of the rate to the law.
+command actually sent, so a slower compensation does not wind up. A sudden
+loss is then compensated no sooner than (1/e - 1) |tau| / rate_limit seconds,
+or the observer's time constant if that is longer (e = 0.2 and |tau| = 50 N m
+at 600 N m/s: 0.33 s), and the rest of the robot's rate is left to the law.
 
 Give the observer the nominal drive model (``drive=``, e.g. a preset's
 :class:`~ftc_pin.plant.Actuators`) on a plant with delay, lag or rate limits,
@@ -80,7 +81,7 @@ class ObserverCompensated(Controller):
             if not (ok and np.isfinite(rate_limit) and rate_limit > 0):
                 raise GainError("rate_limit", rate_limit, "a rate > 0 N m/s, or None")
             rate_limit = float(rate_limit)
-        self.rate_limit = rate_limit
+        self._rate_limit = rate_limit
         super().__init__(inner.robot, inner.dt)
         if clip_to_effort and not np.all(np.isfinite(inner.robot.effort_limit)):
             raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
@@ -119,6 +120,11 @@ class ObserverCompensated(Controller):
     @property
     def compensation(self) -> np.ndarray:
         return self._c.copy()
+
+    @property
+    def rate_limit(self) -> float | None:
+        """The compensation's largest rate [N m/s] (None: unlimited); read only."""
+        return self._rate_limit
 
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
         layout = (*self.inner.state_layout(), ("residual", (self._n,)))

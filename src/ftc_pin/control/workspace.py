@@ -26,15 +26,17 @@ on :func:`design`. The derivation, per joint i:
 
    With ``bandwidth="uniform"`` every joint gets the smallest omega_i. That is
    the design to use when actuators may lose effectiveness. Under a loss E =
-   diag(e_1, ..., e_n) the computed-torque error dynamics become
-   z'' + M (Kd z' + Kp z) = 0 with M = H^-1 E H. M is similar to E, so with
-   gains that are the same on every joint (Kp = omega^2 I) the poles stay where
-   the e_i omega^2 put them, stable for every e_i > 0. With per-joint gains
-   the product M diag(omega_i^2) can have eigenvalues with a negative real
-   part when strongly coupled joints have different bandwidths. On the Panda
-   at its home pose (joints 1 and 3 almost coaxial) a loss on joint 3 with
-   e <= 0.6 makes the per-joint design unstable
-   (``tests/test_uniform_bandwidth.py``).
+   diag(e_1, ..., e_n), with H held at one pose and no delay, the computed-torque
+   error dynamics become z'' + M (Kd z' + Kp z) = forcing, with M = H^-1 E H and
+   the forcing (I - M) q_d'' + H^-1 (I - E)(C q' + G + F). M is similar to E. With
+   gains that are the same on every joint (Kp = omega^2 I, Kd = 2 zeta omega I),
+   the modes decouple into s^2 + 2 zeta omega e_i s + omega^2 e_i, which is stable
+   for every e_i > 0. With per-joint gains, the state matrix
+   [[0, I], [-M Kp, -M Kd]] can have eigenvalues in the right half-plane when
+   strongly coupled joints have different bandwidths. On the Panda at its home
+   pose, where joints 1 and 3 are almost coaxial, this happens for a loss on
+   joint 3 with e <= 0.78 and on joint 4 with e <= 0.32, for the faithful
+   benchmark plant's latency (``tests/test_uniform_bandwidth.py``).
 3. **Robust gains** of the sliding-mode laws are a fraction ``robust_fraction``
    (default 0.1) of the effort limit, k_i = 0.1 tau_max,i, and their boundary
    layer is sized to the period, phi_i = 2 dt m_i k_i: one period of switching
@@ -150,7 +152,7 @@ def design(
     joints, module docstring).
     """
     dt = _real("dt", dt, "a control period > 0 s")
-    if bandwidth not in BANDWIDTHS:
+    if not isinstance(bandwidth, str) or bandwidth not in BANDWIDTHS:
         raise GainError("bandwidth", bandwidth, " or ".join(map(repr, BANDWIDTHS)))
     omega_dt, omega_max, saturation_error, robust_fraction, default_effort, latency_phase = (
         _real(name, value, "a number > 0")

@@ -107,7 +107,7 @@ def judge(res: SimulationResult, case: Case) -> dict[str, Any]:
         out.update(
             recovered=math.isfinite(tr),
             # to the nanosecond: a recovery at the onset is 0, not a rounding error
-            recover_time=round(tr - start, 9) if math.isfinite(tr) else math.inf,
+            recover_time=max(0.0, round(tr - start, 9)) if math.isfinite(tr) else math.inf,
             rms_motion=float(np.sqrt(np.mean(zm**2))) if zm.size else math.nan,
             worst_motion=float(zm.max()) if zm.size else math.nan,
             jitter_rest=float(np.abs(res.v[rest]).max()) if rest.any() else math.nan,

@@ -9,7 +9,14 @@ more tuned parameter, the compensation's rate bounded by
 Every family is designed with the same bandwidth on every joint
 (``bandwidth="uniform"``, :mod:`ftc_pin.control.workspace`): with per-joint
 bandwidths a loss of effectiveness on one of two coupled joints (the Panda's
-joints 1 and 3) makes the computed-torque part of every law unstable.
+joints 1 and 3) makes the computed-torque error dynamics unstable (the CTC-PD
+runs away: ``tests/test_uniform_bandwidth.py``).
+
+The rate limit of the active families' compensation is a fixed part of their
+design, chosen after the previous benchmark (its torque-rate aborts came right
+after the onsets), and not tuned. The other families have no compensation to
+limit; the ``faithful_limited`` plant gives every family libfranka's rate
+limiter on its whole command.
 
 Every family is a kind of the one controller registry
 (:mod:`ftc_pin.control.registry`) built by its ``for_robot`` design
@@ -98,7 +105,8 @@ class Family:
 
 # the boxes, widened where the 0.2 tuning bound at an edge (omega at its 4.0 ceiling, the
 # per-joint K0 and beta at their floors) and where the robot's rules need smoother
-# laws (wider boundary layers)
+# laws (wider boundary layers); with the uniform design, omega scales the smallest
+# per-joint bandwidth (22 rad/s on the faithful Panda), the same for every family
 _OMEGA = (0.2, 6.0, 1.0)
 _KO = (2.0, 200.0, 30.0)
 _DSMC_SPACE = {

@@ -95,6 +95,19 @@ def _pair(pairs: Sequence[Mapping[str, Any]], a: str, b: str, where: tuple) -> P
     return None
 
 
+def _where(s: Mapping[str, Any]) -> tuple:
+    return (s["robot"], s["plant"], s["tuning"])
+
+
+def _group_pairs(pairs: Sequence[Mapping[str, Any]], where: tuple) -> list:
+    return [p for p in pairs if _where(p) == where]
+
+
+def _train_joints(robot: str, plant: str) -> list[int]:
+    """The joints the training set faults on ``robot`` (the recoverable ones)."""
+    return [c.joint for c in _cases.cases(robot, plant, "train") if c.joint is not None]
+
+
 def _verdict(
     bf: Mapping[str, Any], bb: Mapping[str, Any], test: Paired | None, target: bool
 ) -> list[str]:
@@ -178,11 +191,16 @@ def write_report(
     ftc = {n for n, f in FAMILIES.items() if f.passive_ftc or f.active}
     pairs = pairwise(summary)
     wall = ", ".join(f"{k[:-2]} {v / 60:.0f} min" for k, v in timing.items()) or "not recorded"
+    n_pairs = max((len(_group_pairs(pairs, w)) for w in {_where(s) for s in summary}), default=0)
+    trained = "; ".join(
+        f"{r}: " + ", ".join(str(j + 1) for j in _train_joints(r, p))
+        for r, p in sorted({(s["robot"], s["plant"]) for s in summary if s["tuning"] == "tuned"})
+    )
     where_all = sorted({(s["robot"], s["plant"], s["tuning"]) for s in summary})
     lines = [
-        "# Benchmark v2: tuned controllers judged while the arm moves, by the robot's rules",
+        "# Benchmark: tuned controllers judged while the arm moves, by the robot's rules",
         "",
-        "<!-- generated: edit src/ftc_pin/studies/benchmark/report.py, not this file -->",
+        "<!-- generated: edit src/ftc_pin/studies/benchmark/page.py, not this file -->",
         "",
         f"Regenerate with `{command}` (wall time on this 2-core machine: {wall}).",
         "",
@@ -214,8 +232,8 @@ def write_report(
         "- Counts are over the physically recoverable faulted test runs; brackets are 95 % "
         "bootstrap intervals (2000 resamples, seeded); the paired tests compare two "
         "controllers on the same runs. Their p-values are not corrected for the number of "
-        f"pairs compared: with Bonferroni over the 10 pairs of five controllers, p < "
-        f"{ALPHA / 10:g} is the threshold.",
+        f"pairs compared: with Bonferroni over the {n_pairs} pairs of a group, p < "
+        f"{ALPHA / max(n_pairs, 1):.2g} is the threshold.",
         "- **Tuned**: each controller with the preset tuned on that plant; **tuned on P**: "
         "the presets tuned on plant P, unchanged, on another plant (do they transfer?); "
         "**untuned**: the `for_robot` design.",
@@ -247,9 +265,8 @@ def write_report(
         f"- Paths: a seeded multi-sine about the home pose until {_cases.MOVE_UNTIL:g} s, "
         f"a minimum-jerk fade to rest over {_cases.FADE:g} s, then {_cases.REST:g} s at rest. "
         f"Training: one healthy run and a fault of e = {_cases.TRAIN_FACTOR:g} at "
-        f"{_cases.TRAIN_ONSET:g} s on each of joints "
-        + ", ".join(str(j + 1) for j in _cases.TRAIN_JOINTS)
-        + f" where it is recoverable, on path {_cases.TRAIN_PATH} with its own payload, "
+        f"{_cases.TRAIN_ONSET:g} s on joints {trained}, on path {_cases.TRAIN_PATH} with "
+        "its own payload, "
         "plant spread and noise seed. Test: every joint x the factors "
         + ", ".join(f"{f:g}" for f in _cases.TEST_FACTORS)
         + " x paths "
@@ -259,10 +276,17 @@ def write_report(
         "- Every controller's `for_robot` design has the same options: "
         + ", ".join(f"`{k}={v!r}`" for k, v in DESIGN.items())
         + " (the same bandwidth on every joint: with per-joint bandwidths a loss on one of "
-        "two coupled joints, the Panda's joints 1 and 3, makes the computed-torque part of "
-        "every law unstable; `ftc_pin.control.workspace`). The active (`+ observer`) "
+        "two coupled joints, the Panda's joints 1 and 3, makes the computed-torque error "
+        "dynamics unstable; `ftc_pin.control.workspace`). The active (`+ observer`) "
         f"families' compensation changes at most {COMPENSATION_RATE:g} N m/s "
-        "(`ObserverCompensated(rate_limit=)`).",
+        "(`ObserverCompensated(rate_limit=)`), a fixed part of their design, not tuned; "
+        "the other families have no compensation to limit, and the rate-limited plant "
+        "gives every family libfranka's rate limiter on its whole command.",
+        "- These design choices (one bandwidth, the compensation's rate limit, the 1 s "
+        "fade, the training joints) were made after the previous benchmark's held-out "
+        "results, so this one is judged on test scenarios drawn afresh: paths, onsets, "
+        "noise seeds and plant spreads that neither the previous test set nor the "
+        "training set has.",
         "- Every controller starts from its `for_robot` design and is tuned by the same "
         "procedure: "
         + presets_doc["provenance"]["optimiser"]
