@@ -182,12 +182,13 @@ class _Zero(Controller):
         return np.zeros(self._n)
 
 
-def test_observer_compensation_restores_the_nominal_torque_after_a_loss(two_link):
-    """With e on a joint the compensated command settles at tau_nom / e (module doc)."""
+def compensated_run(two_link, rate_limit=None):
+    """CTC-PD + observer on the two-link arm, a 0.4 loss on joint 1 at 1 s (3 s run)."""
     ref = MinimumJerkPath(np.array([[0.3, 0.5], [0.3, 0.5]]), 1.0)
     q0, v0, _ = ref.evaluate(0.0)
-    e = 0.4
-    ctrl = ObserverCompensated(ComputedTorquePD.for_robot(two_link, DT), 50.0)
+    ctrl = ObserverCompensated(
+        ComputedTorquePD.for_robot(two_link, DT), 50.0, rate_limit=rate_limit
+    )
     res = simulate(
         two_link,
         ctrl,
@@ -197,8 +198,16 @@ def test_observer_compensation_restores_the_nominal_torque_after_a_loss(two_link
         q0=q0,
         v0=v0,
         progress=False,
-        faults=[LossOfEffectiveness("joint1", schedule=Step(1.0), factor=e)],
+        faults=[LossOfEffectiveness("joint1", schedule=Step(1.0), factor=0.4)],
     )
+    return ctrl, res
+
+
+def test_observer_compensation_restores_the_nominal_torque_after_a_loss(two_link):
+    """With e on a joint the compensated command settles at tau_nom / e (module doc)."""
+    e = 0.4
+    _, res = compensated_run(two_link)
+    q0 = res.q[0]
     nominal = two_link.gravity_torque(q0)[0]  # at rest on the path, tau_nom -> G
     np.testing.assert_allclose(res.tau_cmd[-1, 0], nominal / e, rtol=1e-3)
     np.testing.assert_allclose(res.tau_applied[-1, 0], nominal, rtol=1e-3)

@@ -23,6 +23,8 @@ from ftc_pin.control.workspace import design
 from ftc_pin.exceptions import GainError
 from ftc_pin.studies.panda import PANDA_HOME
 
+from .test_for_robot_and_baselines import compensated_run
+
 DT = 1e-3
 LATENCY = 4.6e-3  # the faithful Panda's loop latency (benchmark cases)
 
@@ -101,23 +103,7 @@ def test_an_unknown_bandwidth_is_refused_by_name(panda, bad):
 
 
 def _run_compensated(two_link, rate_limit):
-    ref = MinimumJerkPath(np.array([[0.3, 0.5], [0.3, 0.5]]), 1.0)
-    q0, v0, _ = ref.evaluate(0.0)
-    ctrl = ObserverCompensated(
-        ComputedTorquePD.for_robot(two_link, DT), 50.0, rate_limit=rate_limit
-    )
-    res = simulate(
-        two_link,
-        ctrl,
-        ref,
-        duration=3.0,
-        dt=DT,
-        q0=q0,
-        v0=v0,
-        progress=False,
-        faults=[LossOfEffectiveness("joint1", schedule=Step(1.0), factor=0.4)],
-    )
-    return ctrl, res
+    return compensated_run(two_link, rate_limit)
 
 
 def test_rate_limited_compensation_changes_at_most_its_rate_and_still_compensates(two_link):
