@@ -26,6 +26,12 @@ loss is then compensated no sooner than (1/e - 1) |tau| / rate_limit seconds,
 or the observer's time constant if that is longer (e = 0.2 and |tau| = 50 N m
 at 600 N m/s: 0.33 s), and the rest of the robot's rate is left to the law.
 
+``command_rate`` [N m/s] bounds the whole command instead (or as well), law and
+compensation together, as :class:`~ftc_pin.control.rate.RateLimited` bounds any
+other controller's: tau_cmd,k = clip(sat(tau_nom,k - c_k), tau_cmd,k-1 +-
+command_rate dt). The clamp comes before the observer, which is told the
+command that is sent, so a bound command is not taken for a fault.
+
 Give the observer the nominal drive model (``drive=``, e.g. a preset's
 :class:`~ftc_pin.plant.Actuators`) on a plant with delay, lag or rate limits,
 so that the drive's own dynamics are not taken for a fault.
@@ -36,6 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from .control.base import Controller
+from .control.rate import Slew, check_rate
 from .diagnosis.observer import MomentumObserver
 from .exceptions import GainError
 from .plant.actuators import Actuators
@@ -55,6 +62,8 @@ class ObserverCompensated(Controller):
         clip_to_effort: clip the compensated torque to the URDF effort limits.
         rate_limit: the largest change of the compensation per second [N m/s]
             (None: the residual is fed forward as it is).
+        command_rate: the largest change of the whole command per second [N m/s]
+            (None: unbounded); its state ``"rate_limited"`` records where it bound.
 
     Attributes:
         observer: the momentum observer.
@@ -71,18 +80,14 @@ class ObserverCompensated(Controller):
         drive: Actuators | None = None,
         clip_to_effort: bool = True,
         rate_limit: float | None = None,
+        command_rate: float | None = None,
     ) -> None:
         if not isinstance(inner, Controller):
             raise GainError("inner", inner, "a Controller to compensate")
-        if rate_limit is not None:
-            ok = isinstance(rate_limit, (int, float, np.integer, np.floating)) and not isinstance(
-                rate_limit, (bool, np.bool_)
-            )
-            if not (ok and np.isfinite(rate_limit) and rate_limit > 0):
-                raise GainError("rate_limit", rate_limit, "a rate > 0 N m/s, or None")
-            rate_limit = float(rate_limit)
-        self._rate_limit = rate_limit
+        self._rate_limit = check_rate("rate_limit", rate_limit)
+        command_rate = check_rate("command_rate", command_rate)
         super().__init__(inner.robot, inner.dt)
+        self._slew = None if command_rate is None else Slew(command_rate, inner.dt, self._n)
         if clip_to_effort and not np.all(np.isfinite(inner.robot.effort_limit)):
             raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
         self.inner = inner
@@ -103,7 +108,14 @@ class ObserverCompensated(Controller):
     def __reduce__(self):
         return (
             _rebuild,
-            (self.inner, self.observer.gain, self.observer.drive, self._clip, self.rate_limit),
+            (
+                self.inner,
+                self.observer.gain,
+                self.observer.drive,
+                self._clip,
+                self.rate_limit,
+                self.command_rate,
+            ),
         )
 
     def reset(self) -> None:
@@ -112,6 +124,8 @@ class ObserverCompensated(Controller):
         self.observer.reset()
         self._r = np.zeros(self._n)
         self._c = np.zeros(self._n)
+        if self._slew is not None:
+            self._slew.reset()
 
     @property
     def residual(self) -> np.ndarray:
@@ -126,19 +140,30 @@ class ObserverCompensated(Controller):
         """The compensation's largest rate [N m/s] (None: unlimited); read only."""
         return self._rate_limit
 
+    @property
+    def command_rate(self) -> float | None:
+        """The whole command's largest rate [N m/s] (None: unbounded); read only."""
+        return None if self._slew is None else self._slew.rate
+
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
         layout = (*self.inner.state_layout(), ("residual", (self._n,)))
         if self.rate_limit is not None:
             layout = (*layout, ("compensation", (self._n,)))
+        if self._slew is not None:
+            layout = (*layout, ("rate_limited", (self._n,)))
         return layout
 
     def state_vector(self, out: np.ndarray) -> None:
-        own = self._n * (1 if self.rate_limit is None else 2)
+        own = self._n * (1 + (self.rate_limit is not None) + (self._slew is not None))
         width = out.size - own
         self.inner.state_vector(out[:width])
         out[width : width + self._n] = self._r
+        k = width + self._n
         if self.rate_limit is not None:
-            out[width + self._n :] = self._c
+            out[k : k + self._n] = self._c
+            k += self._n
+        if self._slew is not None:
+            out[k:] = self._slew.limited
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         chk = self.robot.check_vector
@@ -158,6 +183,8 @@ class ObserverCompensated(Controller):
         tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms) - self._c
         if self._clip:  # np.clip(tau, -lim, lim, out=tau), compiled
             saturate(tau, self._limit, tau, self._over)
+        if self._slew is not None:  # before the observer: it is told the command sent
+            tau = self._slew(tau)
         self._r = self.observer.update(q, v, tau, check=False, terms=terms if self._share else None)
         self._steps += 1
         return tau
@@ -169,5 +196,13 @@ def _rebuild(
     drive: Actuators | None,
     clip: bool,
     rate_limit: float | None = None,
+    command_rate: float | None = None,
 ):
-    return ObserverCompensated(inner, gain, drive=drive, clip_to_effort=clip, rate_limit=rate_limit)
+    return ObserverCompensated(
+        inner,
+        gain,
+        drive=drive,
+        clip_to_effort=clip,
+        rate_limit=rate_limit,
+        command_rate=command_rate,
+    )

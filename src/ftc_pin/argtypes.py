@@ -8,12 +8,14 @@ from pathlib import Path
 from .exceptions import FtcPinError
 
 __all__ = [
+    "add_scheduler_arguments",
     "check_out_dir",
     "check_out_file",
     "listen_host",
     "out_dir",
     "positive_float",
     "positive_int",
+    "scheduler_options",
     "seed",
     "why",
 ]
@@ -72,6 +74,39 @@ def scheduler_address(text: str) -> str:
     if not 0 < int(m.group(3)) < 65536:
         raise argparse.ArgumentTypeError(f"{text!r}: port {m.group(3)} is not in 1..65535")
     return text.strip()
+
+
+#: how long a study waits for a Dask scheduler to answer, unless told [s]
+SCHEDULER_TIMEOUT = 10.0
+
+
+def add_scheduler_arguments(p: argparse.ArgumentParser, help: str) -> None:
+    """``--scheduler`` (``help``) and ``--scheduler-timeout``, the same for every study."""
+    p.add_argument("--scheduler", type=scheduler_address, default=None, help=help)
+    p.add_argument(
+        "--scheduler-timeout",
+        type=positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="with --scheduler: give up if the scheduler does not answer within this time "
+        f"(default: {SCHEDULER_TIMEOUT:g})",
+    )
+
+
+def scheduler_options(args: argparse.Namespace) -> dict[str, object]:
+    """``scheduler`` and ``scheduler_timeout`` from the parsed arguments, checked together.
+
+    A ``--scheduler-timeout`` without ``--scheduler`` would be ignored: it is
+    refused instead, with what to do.
+    """
+    if args.scheduler_timeout is not None and args.scheduler is None:
+        raise FtcPinError(
+            f"--scheduler-timeout {args.scheduler_timeout:g} without --scheduler: it bounds the "
+            "wait for a Dask scheduler, and without one the runs are local; add --scheduler "
+            "tcp://HOST:PORT or drop --scheduler-timeout"
+        )
+    timeout = SCHEDULER_TIMEOUT if args.scheduler_timeout is None else args.scheduler_timeout
+    return {"scheduler": args.scheduler, "scheduler_timeout": timeout}
 
 
 def out_dir(text: str) -> str:

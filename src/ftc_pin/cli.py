@@ -9,10 +9,15 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .argtypes import (
+    add_scheduler_arguments,
+    listen_host,
+    positive_float,
+    positive_int,
+    scheduler_options,
+)
 from .argtypes import check_out_dir as _check_out_dir
 from .argtypes import check_out_file as _check_out_file
-from .argtypes import listen_host, positive_float, positive_int
-from .argtypes import scheduler_address as _scheduler_address
 from .argtypes import why as _why
 from .exceptions import FtcPinError
 from .robot.loading import BUNDLED_ROBOTS, load_robot
@@ -150,12 +155,7 @@ def _campaign_command(args: argparse.Namespace) -> int:
     from .exceptions import CampaignError
     from .studies.campaign.spec import MAX_SCENARIOS
 
-    if args.scheduler_timeout is not None and args.scheduler is None:  # it would be ignored
-        raise FtcPinError(
-            f"--scheduler-timeout {args.scheduler_timeout:g} without --scheduler: it bounds the "
-            "wait for a Dask scheduler, and without one the runs are local; add --scheduler "
-            "tcp://HOST:PORT or drop --scheduler-timeout"
-        )
+    where = scheduler_options(args)
     campaign = load_campaign(args.plan)
     out = Path(args.out or f"campaign-{campaign.name}")
     _check_out_dir(str(out))
@@ -175,8 +175,7 @@ def _campaign_command(args: argparse.Namespace) -> int:
         campaign,
         out,
         workers=args.workers,
-        scheduler=args.scheduler,
-        scheduler_timeout=10.0 if args.scheduler_timeout is None else args.scheduler_timeout,
+        **where,
         keep_series=args.keep_series,
         retry_failed=not args.keep_failed,
         progress=None,
@@ -407,20 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with 'report': the campaign folder",
     )
     p.add_argument("--out", default=None, help="output folder (default: campaign-NAME)")
-    p.add_argument(
-        "--scheduler",
-        type=_scheduler_address,
-        default=None,
-        help="Dask scheduler address, tcp://host:8786",
-    )
-    p.add_argument(
-        "--scheduler-timeout",
-        type=positive_float,
-        default=None,
-        metavar="SECONDS",
-        help="with --scheduler: give up if the scheduler does not answer within this time "
-        "(default: 10)",
-    )
+    add_scheduler_arguments(p, "Dask scheduler address, tcp://host:8786")
     p.add_argument(
         "--workers", type=positive_int, default=None, help="local processes (default: all)"
     )

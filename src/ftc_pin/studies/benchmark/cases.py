@@ -4,7 +4,7 @@
 pose (one sinusoid per joint, amplitude, frequency and phase drawn from the
 path's seed), at full amplitude until :data:`MOVE_UNTIL`, brought to rest by a
 minimum-jerk fade over :data:`FADE` and held for :data:`REST`: a fault starts
-between 1.1 and 2.9 s, so at least 2.1 s of motion is left to recover in. The
+between 1.2 and 3.0 s, so at least 2 s of motion is left to recover in. The
 fade takes 1 s: a 0.5 s fade asked for up to 9 rad/s^2 and 1.1 rad/s, five
 times the motion's acceleration, and stopping that fast tripped the reflexes.
 The run starts on the path (q0, v0 = q_d(0), q_d'(0)); 1 kHz control.
@@ -291,14 +291,15 @@ def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: in
 
 #: the test grid: remaining effectiveness, onsets [s], paths, noise seeds
 TEST_FACTORS = (0.2, 0.35, 0.5, 0.6, 0.75, 0.9)
-TEST_ONSETS = (1.1, 1.7, 2.3, 2.9)
-TEST_PATHS = (4, 5, 6)
-TEST_SEEDS = (21, 22, 23, 24, 25)
+TEST_ONSETS = (1.2, 1.8, 2.4, 3.0)
+TEST_PATHS = (7, 8, 9)
+TEST_SEEDS = (31, 32, 33, 34, 35)
 #: the first plant-spread seeds of the test faults and healthy runs
-TEST_SPREADS = (300, 600)
-# drawn afresh for this benchmark, whose design (one bandwidth, the compensation's rate
-# limit, the 1 s fade, the training joints) was chosen after the previous one's held-out
-# results: those used paths 1-3, seeds 11-15, onsets 1.0-2.8 s and spreads from 100 and 500
+TEST_SPREADS = (1000, 1300)
+# drawn afresh for this benchmark, whose design (every family's command rate bound) was
+# chosen after the second one's held-out results: those used paths 4-6, seeds 21-25,
+# onsets 1.1-2.9 s and spreads from 300 and 600; the first used paths 1-3, seeds 11-15,
+# onsets 1.0-2.8 s and spreads from 100 and 500
 #: the training set: one factor, one onset, one path, one payload, one seed (none in the test)
 TRAIN_FACTOR, TRAIN_ONSET, TRAIN_PATH, TRAIN_SEED = 0.67, 1.9, 100, 1
 #: the joints the training set faults, where the fault is recoverable: the shoulder and

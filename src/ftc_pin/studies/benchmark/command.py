@@ -12,7 +12,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ...argtypes import out_dir, positive_float, positive_int, scheduler_address, seed
+from ...argtypes import (
+    add_scheduler_arguments,
+    out_dir,
+    positive_int,
+    scheduler_options,
+    seed,
+)
 from ...exceptions import FtcPinError
 from ..provenance import digest, seal, stamp, why_not_current
 from .cases import BENCH_ROBOTS, PLANTS
@@ -74,25 +80,14 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers", type=positive_int, default=None, help="local processes (default: all)"
     )
-    p.add_argument(
-        "--scheduler",
-        type=scheduler_address,
-        default=None,
-        help="run on the Dask cluster at this address, tcp://host:8786 (same results)",
-    )
-    p.add_argument(
-        "--scheduler-timeout",
-        type=positive_float,
-        default=None,
-        metavar="SECONDS",
-        help="with --scheduler: give up if the scheduler does not answer within this time "
-        "(default: 10)",
+    add_scheduler_arguments(
+        p, "run on the Dask cluster at this address, tcp://host:8786 (same results)"
     )
     p.add_argument(
         "--trials",
         type=_trials,
-        default=40,
-        help=f"most trials per controller and seed, at most {MAX_TRIALS} (default: 40)",
+        default=60,
+        help=f"most trials per controller and seed, at most {MAX_TRIALS} (default: 60)",
     )
     p.add_argument(
         "--patience",
@@ -114,14 +109,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def _where(args: argparse.Namespace) -> dict[str, Any]:
     """Where the runs go: ``workers``, or the Dask ``scheduler`` (checked together)."""
-    if args.scheduler_timeout is not None and args.scheduler is None:  # it would be ignored
-        raise FtcPinError(
-            f"--scheduler-timeout {args.scheduler_timeout:g} without --scheduler: it bounds the "
-            "wait for a Dask scheduler, and without one the runs are local; add --scheduler "
-            "tcp://HOST:PORT or drop --scheduler-timeout"
-        )
-    timeout = 10.0 if args.scheduler_timeout is None else args.scheduler_timeout
-    return {"workers": args.workers, "scheduler": args.scheduler, "scheduler_timeout": timeout}
+    return {"workers": args.workers, **scheduler_options(args)}
 
 
 def _tune(args: argparse.Namespace) -> int:

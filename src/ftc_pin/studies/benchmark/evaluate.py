@@ -21,7 +21,9 @@ Row columns (every error computed on the true plant state, never the measured on
 - ``filter_active``: the fraction of periods in which libfranka's low-pass
   moved a joint's command by more than 1 % of its effort limit;
   ``rate_limited``: the fraction of periods in which the rate limit bound (or,
-  without ``limit_rate``, would have: the reflex); ``peak_effort``: the largest
+  without ``limit_rate``, would have: the reflex); ``self_limited``: the fraction
+  of periods in which the controller's own rate bound changed its command
+  (:class:`~ftc_pin.control.rate.RateLimited`; 0 without one); ``peak_effort``: the largest
   |tau_applied_i| / tau_max,i; ``max_rate`` [N m/s]: the largest change of the
   wire torque per second; ``chattering`` [N m/s]; ``energy`` [N^2 m^2 s];
 - ``feasible`` and ``why``: the feasibility oracle on the true arm, friction and
@@ -130,9 +132,12 @@ def judge(res: SimulationResult, case: Case) -> dict[str, Any]:
     rate = 0.0
     if res.safety is not None and res.safety.rate_limited is not None and n:
         rate = float(res.safety.rate_limited.any(axis=1).mean())
+    own = res.controller_states.get("rate_limited")
+    mine = float((own > 0).any(axis=1).mean()) if own is not None and len(own) else 0.0
     out.update(
         filter_active=filt,
         rate_limited=rate,
+        self_limited=mine,
         peak_effort=float((np.abs(res.tau_applied) / lim).max()),
         max_rate=float(np.abs(np.diff(wire, axis=0)).max() / DT) if n > 1 else 0.0,
         chattering=float(res.chattering_index().sum()) if n > 1 else 0.0,
@@ -176,6 +181,7 @@ def run_case(args: tuple[str, Mapping[str, float], Case]) -> dict[str, Any]:
         "jitter_rest": math.nan,
         "filter_active": math.nan,
         "rate_limited": math.nan,
+        "self_limited": math.nan,
         "peak_effort": math.nan,
         "max_rate": math.nan,
         "chattering": math.nan,

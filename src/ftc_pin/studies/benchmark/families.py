@@ -3,8 +3,7 @@
 The ``+ observer`` families are the active fault-tolerant versions: the same
 law with the momentum observer's residual fed forward
 (:class:`~ftc_pin.active.ObserverCompensated`), its bandwidth K_O one
-more tuned parameter, the compensation's rate bounded by
-:data:`COMPENSATION_RATE`.
+more tuned parameter.
 
 Every family is designed with the same bandwidth on every joint
 (``bandwidth="uniform"``, :mod:`ftc_pin.control.workspace`): with per-joint
@@ -12,18 +11,24 @@ bandwidths a loss of effectiveness on one of two coupled joints (the Panda's
 joints 1 and 3) makes the computed-torque error dynamics unstable (the CTC-PD
 runs away: ``tests/test_uniform_bandwidth.py``).
 
-The rate limit of the active families' compensation is a fixed part of their
-design, chosen after the previous benchmark (its torque-rate aborts came right
-after the onsets), and not tuned. The other families have no compensation to
-limit; the ``faithful_limited`` plant gives every family libfranka's rate
-limiter on its whole command.
+Every family bounds the rate of its own whole command to :data:`COMMAND_RATE`
+(:class:`~ftc_pin.control.rate.RateLimited`; an active family through
+``ObserverCompensated(command_rate=)``, so that its observer sees the bound
+command): a controller sent to a Franka through pylibfranka must, because
+``ActiveTorqueControl::writeOnce`` applies no rate limiter and the robot stops at
+1000 N m/s. The bound is the same for every family, a fixed part of the design,
+not tuned; it was chosen after the second benchmark, whose 5 aborts of the best
+controller were torque-rate reflexes (2 at the start with an unknown payload, 3
+two periods after an onset). The ``faithful_limited`` plant adds libfranka's
+own rate limiter (``limit_rate = true``) behind it.
 
 Every family is a kind of the one controller registry
 (:mod:`ftc_pin.control.registry`) built by its ``for_robot`` design
 (:func:`ftc_pin.control.workspace.design`), whose dimensionless scale factors
 the tuner searches, so that every controller gets
-the same kind of search: a box of the same number of decades around its
-``for_robot`` point, searched with the same budget by the same optimiser.
+the same kind of search: a box around its ``for_robot`` point, on a log scale,
+searched with the same budget by the same optimiser. The boxes are per
+parameter (below), and a box that bound a tuning at its edge was widened.
 ``params = {}`` is the ``for_robot`` configuration itself.
 """
 
@@ -34,18 +39,20 @@ from dataclasses import dataclass, field
 
 from ...active import ObserverCompensated
 from ...control.base import Controller
+from ...control.rate import RateLimited
 from ...control.registry import build_controller
 from ...exceptions import GainError
 from ...plant.actuators import Actuators
 from ...robot.model import Robot
 
-__all__ = ["COMPENSATION_RATE", "DEFAULT_FAMILIES", "DESIGN", "FAMILIES", "Family", "family"]
+__all__ = ["COMMAND_RATE", "DEFAULT_FAMILIES", "DESIGN", "FAMILIES", "Family", "family"]
 
 #: the ``for_robot`` design options of every family (module docstring)
 DESIGN: Mapping[str, object] = {"bandwidth": "uniform"}
-#: the largest rate of an active family's compensation [N m/s]: 60 % of the Panda's
-#: 1000 N m/s torque-rate reflex, the rest left to the law
-COMPENSATION_RATE = 600.0
+#: the largest rate of every family's command [N m/s]: 80 % of the Panda's 1000 N m/s
+#: torque-rate reflex, the rest left for the gravity the robot adds (which changes as
+#: the arm moves) and for the command filter's rounding
+COMMAND_RATE = 800.0
 
 #: a parameter: (low, high, default), searched on a log scale
 Space = Mapping[str, tuple[float, float, float]]
@@ -99,20 +106,22 @@ class Family:
             opts["latency"] = latency
         ctrl = build_controller(self.kind, robot, dt, "for_robot", opts)
         if self.active:
-            ctrl = ObserverCompensated(ctrl, p["K_O"], drive=drive, rate_limit=COMPENSATION_RATE)
-        return ctrl
+            return ObserverCompensated(ctrl, p["K_O"], drive=drive, command_rate=COMMAND_RATE)
+        return RateLimited(ctrl, COMMAND_RATE)
 
 
 # the boxes, widened where the 0.2 tuning bound at an edge (omega at its 4.0 ceiling, the
-# per-joint K0 and beta at their floors) and where the robot's rules need smoother
-# laws (wider boundary layers); with the uniform design, omega scales the smallest
-# per-joint bandwidth (22 rad/s on the faithful Panda), the same for every family
+# per-joint K0 and beta at their floors), where the robot's rules need smoother
+# laws (wider boundary layers), and where the second benchmark's bound (rho at its
+# 0.1 floor, beta at its 1.0 ceiling, K_O at its 200 ceiling); with the uniform
+# design, omega scales the smallest per-joint bandwidth (22 rad/s on the faithful
+# Panda), the same for every family
 _OMEGA = (0.2, 6.0, 1.0)
-_KO = (2.0, 200.0, 30.0)
+_KO = (2.0, 500.0, 30.0)  # K_O dt <= 0.5: the observer's filter well inside its stable range
 _DSMC_SPACE = {
     "omega": _OMEGA,
-    "rho": (0.1, 5.0, 1.0),
-    "beta": (1e-3, 1.0, 0.1),
+    "rho": (0.02, 5.0, 1.0),
+    "beta": (1e-3, 5.0, 0.1),
     "K0": (1e-5, 0.05, 0.005),
     "layer": (1.0, 40.0, 2.0),
 }

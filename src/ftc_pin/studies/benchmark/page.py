@@ -18,7 +18,7 @@ from ...analysis.stats import Paired
 from . import cases as _cases
 from .curves import tuning_table
 from .evaluate import BANDS, DIVERGED_RAD
-from .families import COMPENSATION_RATE, DESIGN, FAMILIES
+from .families import COMMAND_RATE, DESIGN, FAMILIES
 from .report import ALPHA, pairwise
 
 __all__ = ["best_of", "write_report"]
@@ -52,6 +52,7 @@ _COLS = (
     "healthy jitter at rest [rad/s]",
     "filter active",
     "rate-limited",
+    "own rate bound",
 )
 
 
@@ -226,7 +227,9 @@ def write_report(
         "command by more than 1 % of the joint's effort limit; **rate-limited**: median "
         "fraction of periods in which libfranka's rate limiter bound (only on the "
         "rate-limited plant; elsewhere the first such period is the reflex); both over "
-        "every run, up to its end or its abort.",
+        "every run, up to its end or its abort. **Own rate bound**: in how many runs the "
+        f"controller's own bound ({COMMAND_RATE:g} N m/s, below) changed a command, and "
+        "the largest fraction of periods in which it did.",
         "- **Fragile**: recoverable faults whose verdict flips when run again with another "
         "noise seed; counted as in the first run.",
         "- Counts are over the physically recoverable faulted test runs; brackets are 95 % "
@@ -277,16 +280,19 @@ def write_report(
         + ", ".join(f"`{k}={v!r}`" for k, v in DESIGN.items())
         + " (the same bandwidth on every joint: with per-joint bandwidths a loss on one of "
         "two coupled joints, the Panda's joints 1 and 3, makes the computed-torque error "
-        "dynamics unstable; `ftc_pin.control.workspace`). The active (`+ observer`) "
-        f"families' compensation changes at most {COMPENSATION_RATE:g} N m/s "
-        "(`ObserverCompensated(rate_limit=)`), a fixed part of their design, not tuned; "
-        "the other families have no compensation to limit, and the rate-limited plant "
-        "gives every family libfranka's rate limiter on its whole command.",
-        "- These design choices (one bandwidth, the compensation's rate limit, the 1 s "
-        "fade, the training joints) were made after the previous benchmark's held-out "
-        "results, so this one is judged on test scenarios drawn afresh: paths, onsets, "
-        "noise seeds and plant spreads that neither the previous test set nor the "
-        "training set has.",
+        "dynamics unstable; `ftc_pin.control.workspace`). Every family bounds its own "
+        f"command's rate to {COMMAND_RATE:g} N m/s (`ftc_pin.control.rate.RateLimited`; "
+        "the active `+ observer` families through `ObserverCompensated(command_rate=)`, "
+        "so that the observer sees the bound command), as a controller sent through "
+        "pylibfranka must: its `writeOnce` applies no rate limiter, and the robot stops "
+        "at 1000 N m/s. The bound is the same for every family, fixed, not tuned; the "
+        "rate-limited plant adds libfranka's own limiter behind it.",
+        "- The design choices were made after earlier benchmarks' held-out results (one "
+        "bandwidth, the 1 s fade and the training joints after the first; the command's "
+        "rate bound after the second, whose best controller lost 5 runs to torque-rate "
+        "reflexes). So this one is judged on test scenarios drawn afresh: paths, onsets, "
+        "noise seeds and plant spreads that neither an earlier test set nor the training "
+        "set has.",
         "- Every controller starts from its `for_robot` design and is tuned by the same "
         "procedure: "
         + presets_doc["provenance"]["optimiser"]

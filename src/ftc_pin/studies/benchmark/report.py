@@ -190,12 +190,23 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 ),
                 "filter active": share("filter_active"),
                 "rate-limited": share("rate_limited"),
+                "own rate bound": _bound(first),
                 "median peak effort": share("peak_effort"),
                 "infeasible": _infeasible(faulted),
                 "_rec": {_key(r): r for r in rec},
             }
         )
     return out
+
+
+def _bound(runs: Sequence[Mapping[str, Any]]) -> str:
+    """How often a controller's own rate bound acted: in how many runs, and its largest share."""
+    shares = [float(r.get("self_limited", math.nan)) for r in runs]
+    shares = [x for x in shares if math.isfinite(x)]
+    if not shares:
+        return "n/a"
+    hit = sum(x > 0 for x in shares)
+    return f"{hit}/{len(shares)} runs, max {100 * max(shares):.2g} %"
 
 
 def pairwise(summary: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:

@@ -1,0 +1,152 @@
+"""A controller that bounds its own torque rate, as a robot without a rate limiter needs.
+
+A Franka stops the motion with a ``controller_torque_discontinuity`` reflex
+when the commanded torque changes faster than 1000 N m/s on a joint, and its
+rate limiter (libfranka's ``limitRate``) is off by default; pylibfranka's
+``ActiveTorqueControl::writeOnce`` sends the command as it is. A controller
+meant for such a robot keeps its own command smooth: :class:`RateLimited`
+wraps any controller and clamps each joint's change to ``rate dt`` from the
+command it sent the period before,
+
+    tau_k = clip(tau_inner,k, tau_{k-1} - rate dt, tau_{k-1} + rate dt),
+
+with the first command of a run passed as it is (libfranka's ``limitRate``,
+:func:`ftc_pin.plant.stages.rate_limit.rate_limit`, one implementation).
+
+:class:`~ftc_pin.active.ObserverCompensated` takes the same bound as its
+``command_rate``: there the clamp must come before the momentum observer,
+which needs the command actually sent (a clamp outside it would be taken for
+a fault).
+
+Both record, per period, which joints the bound changed (the controller state
+``"rate_limited"``, 1.0 where it bound), so that a study can say how often a
+controller leans on its own limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import GainError
+from ..plant.stages.rate_limit import rate_limit as _clamp
+from .base import Controller
+
+__all__ = ["RateLimited", "Slew", "check_rate"]
+
+
+def check_rate(name: str, value: object) -> float | None:
+    """``value`` as a rate > 0 N m/s (None passes), or a :class:`GainError` naming ``name``."""
+    if value is None:
+        return None
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    if not (ok and np.isfinite(value) and value > 0):
+        raise GainError(name, value, "a rate > 0 N m/s, or None")
+    return float(value)
+
+
+class Slew:
+    """The clamp of one command per period: each joint moves by at most ``rate dt``.
+
+    Args:
+        rate: the largest change per second [N m/s] (> 0).
+        dt: the control period [s].
+        n: the number of joints.
+
+    Attributes:
+        limited: the joints the last call changed (a boolean array, size n).
+    """
+
+    def __init__(self, rate: float, dt: float, n: int) -> None:
+        self.rate = rate
+        self._step = np.full(n, rate * dt)
+        self._out = np.zeros(n)
+        self.limited = np.zeros(n, dtype=bool)
+        self.reset()
+
+    def reset(self) -> None:
+        self._last: np.ndarray | None = None
+        self.limited[:] = False
+
+    def __call__(self, tau: np.ndarray) -> np.ndarray:
+        """``tau`` clamped to ``rate dt`` from the last output (a new array)."""
+        if self._last is None:
+            self._last = np.array(tau, dtype=float)
+            self.limited[:] = False
+            return self._last.copy()
+        out = np.empty_like(self._out)
+        _clamp(tau, self._last, self._step, out, self.limited)
+        self._last = out
+        return out.copy()
+
+
+class RateLimited(Controller):
+    """``inner``'s torque with its change per period bounded by ``rate dt`` (module docstring).
+
+    Args:
+        inner: the controller to bound (its robot and dt are used). Wrap an
+            :class:`~ftc_pin.active.ObserverCompensated` through its own
+            ``command_rate`` instead, so that its observer sees the bound command.
+        rate: the largest change of each joint's command per second [N m/s] (> 0).
+    """
+
+    def __init__(self, inner: Controller, rate: float) -> None:
+        if not isinstance(inner, Controller):
+            raise GainError("inner", inner, "a Controller to bound")
+        if getattr(inner, "observer", None) is not None:
+            raise GainError(
+                "inner",
+                inner,
+                "a controller without a momentum observer; give ObserverCompensated "
+                "command_rate= instead, so that its observer sees the command sent",
+            )
+        checked = check_rate("rate", rate)
+        if checked is None:
+            raise GainError("rate", rate, "a rate > 0 N m/s")
+        super().__init__(inner.robot, inner.dt)
+        self.inner = inner
+        self._slew = Slew(checked, inner.dt, self._n)
+        self.backend = getattr(inner, "backend", "python")
+        self.needs_minv = bool(getattr(inner, "needs_minv", False))
+
+    @property
+    def rate(self) -> float:
+        """The bound [N m/s]; read only."""
+        return self._slew.rate
+
+    @property
+    def limited(self) -> np.ndarray:
+        """The joints the bound changed in the last period (a copy)."""
+        return self._slew.limited.copy()
+
+    def __repr__(self) -> str:
+        return f"RateLimited({self.inner!r}, rate={self.rate:g})"
+
+    def __reduce__(self):
+        return (RateLimited, (self.inner, self.rate))
+
+    def reset(self) -> None:
+        super().reset()
+        self.inner.reset()
+        self._slew.reset()
+
+    def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        return (*self.inner.state_layout(), ("rate_limited", (self._n,)))
+
+    def state_vector(self, out: np.ndarray) -> None:
+        width = out.size - self._n
+        self.inner.state_vector(out[:width])
+        out[width:] = self._slew.limited
+
+    def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
+        chk = self.robot.check_vector
+        return self.compute(
+            chk("q", q), chk("v", v), chk("q_ref", q_ref), chk("v_ref", v_ref), chk("a_ref", a_ref)
+        )
+
+    def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
+        """The inner controller's torque, clamped to ``rate dt`` from the last one sent."""
+        tau = self._slew(self.inner.compute(q, v, q_ref, v_ref, a_ref, terms))
+        self._steps += 1
+        return tau
