@@ -268,3 +268,30 @@ def test_the_report_puts_the_simpler_winner_first_and_counts_aborts(tmp_path):
     assert "The simpler controller wins: CTC-PD" in verdict
     assert "The project's target is **not met**" in verdict
     assert "trips no reflex: no (15 aborted recoverable runs: torque_rate 15; 0 aborted" in verdict
+
+
+def test_every_family_bounds_its_whole_command_at_the_same_rate(panda):
+    """The same bound for every family: a RateLimited law, or the observer's command_rate
+    (the clamp before the observer), never both and never another rate."""
+    from ftc_pin.active import ObserverCompensated
+    from ftc_pin.control.rate import RateLimited
+    from ftc_pin.studies.benchmark.families import COMMAND_RATE, FAMILIES
+
+    for name, fam in FAMILIES.items():
+        ctrl = fam.make(panda, 1e-3)
+        if fam.active:
+            assert isinstance(ctrl, ObserverCompensated), name
+            assert ctrl.command_rate == COMMAND_RATE and ctrl.rate_limit is None, name
+        else:
+            assert isinstance(ctrl, RateLimited) and ctrl.rate == COMMAND_RATE, name
+            assert not isinstance(ctrl.inner, (RateLimited, ObserverCompensated)), name
+        assert [n for n, _ in ctrl.state_layout()][-1] == "rate_limited", name
+
+
+def test_the_report_says_in_how_many_runs_a_controllers_own_bound_acted():
+    rows = [_row("CTC-PD", k, True) for k in range(4)]
+    for r, share in zip(rows, (0.0, 0.002, 0.015, 0.0)):
+        r["self_limited"] = share
+    s = summarize(rows)[0]
+    assert s["own rate bound"] == "2/4 runs, max 1.5 %"
+    assert summarize([_row("CTC-PD", 0, True)])[0]["own rate bound"] == "n/a"  # older rows
