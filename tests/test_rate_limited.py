@@ -47,7 +47,7 @@ class _StepUp(Controller):
         return tau
 
 
-def test_the_clamp_moves_each_joint_at_most_rate_dt_and_passes_the_first_command():
+def test_the_clamp_moves_each_joint_at_most_rate_dt_from_the_held_or_the_last_command():
     s = Slew(100.0, DT, 3)  # 0.1 N m per period
     first = s(np.array([5.0, -5.0, 0.0]))
     np.testing.assert_array_equal(first, [5.0, -5.0, 0.0])  # nothing to be continuous with
@@ -56,7 +56,26 @@ def test_the_clamp_moves_each_joint_at_most_rate_dt_and_passes_the_first_command
     np.testing.assert_allclose(out, [5.1, -5.05, -0.1])
     np.testing.assert_array_equal(s.limited, [True, False, True])
     s.reset()
-    np.testing.assert_array_equal(s(np.array([1.0, 2.0, 3.0])), [1.0, 2.0, 3.0])
+    held = np.array([1.0, 2.0, 3.05])
+    np.testing.assert_allclose(s(np.array([2.0, 2.0, 3.0]), held), [1.1, 2.0, 3.0])
+    np.testing.assert_array_equal(s.limited, [True, False, False])
+    # after the first call the held command is ignored: the last output counts
+    np.testing.assert_allclose(s(np.array([2.0, 2.0, 3.0]), held), [1.2, 2.0, 3.0])
+
+
+def test_the_first_command_of_a_run_is_bound_from_the_gravity_that_holds_the_arm(panda):
+    """A Franka holds zero wire torque (its own gravity) before the loop: the first
+    command may differ from g(q_0) by at most rate dt."""
+    q = np.array(PANDA_HOME)
+    ctrl = RateLimited(_StepUp(panda, DT, 3.0, at=0.0), 800.0)
+    z = np.zeros(panda.nv)
+    tau = ctrl.update(q, z, q, z, z)
+    g = panda.gravity_torque(q)
+    np.testing.assert_allclose(tau - g, [0.8, 0, 0, 0, 0, 0, 0], atol=1e-12)
+    ctrl.reset()  # and again after a reset
+    np.testing.assert_allclose(ctrl.update(q, z, q, z, z) - g, [0.8, 0, 0, 0, 0, 0, 0], atol=1e-12)
+    obs = ObserverCompensated(_StepUp(panda, DT, 3.0, at=0.0), 50.0, command_rate=800.0)
+    np.testing.assert_allclose(obs.update(q, z, q, z, z) - g, [0.8, 0, 0, 0, 0, 0, 0], atol=1e-9)
 
 
 def test_a_bound_that_never_binds_changes_nothing(two_link):
@@ -72,7 +91,8 @@ def test_a_bound_that_never_binds_changes_nothing(two_link):
 
 
 def test_a_binding_bound_holds_its_rate_and_records_where_it_bound(two_link):
-    """A 0.6 loss at 0.5 s: the unbounded law jumps; the bound one moves at its rate.
+    """A 0.6 loss at 0.5 s: the unbounded law's command changes fast; the bound one moves at
+    its rate.
 
     A row of the recorded states is written before its period's update, so the
     flags of command k are in row k + 1, and command k's change is
@@ -148,19 +168,21 @@ def test_a_bound_prevents_the_franka_torque_rate_reflex_that_the_same_step_trips
     res = simulate(panda, ctrl, ref, **kw)
     assert not res.stopped and res.safety.first() is None
     extra = res.tau_cmd[:, 0] - np.array([panda.gravity_torque(x)[0] for x in res.q])
-    assert extra[-1] == pytest.approx(3.0, abs=0.05)  # reached, 4 periods after 0.05 s
+    assert extra[-1] == pytest.approx(3.0, abs=0.05)  # reached at 0.053 s
     assert res.controller_states["rate_limited"][:, 0].sum() == 3  # 0.8 + 0.8 + 0.8 + 0.6
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), True, "800", None])
 def test_a_bad_rate_is_refused_by_name(two_link, bad):
-    with pytest.raises(GainError, match="rate"):
+    with pytest.raises(GainError, match="^gain rate = "):
         RateLimited(ComputedTorquePD.for_robot(two_link, DT), bad)
+    with pytest.raises(GainError, match="^gain rate = "):
+        Slew(bad, DT, 2)
 
 
 @pytest.mark.parametrize("bad", [0.0, -5.0, float("nan"), False])
 def test_a_bad_command_rate_is_refused_by_name(two_link, bad):
-    with pytest.raises(GainError, match="command_rate"):
+    with pytest.raises(GainError, match="^gain command_rate = "):
         ObserverCompensated(ComputedTorquePD.for_robot(two_link, DT), 50.0, command_rate=bad)
 
 
@@ -185,3 +207,25 @@ def test_the_bounds_survive_pickling_and_are_read_only(two_link):
     assert names[-2:] == ["residual", "rate_limited"]
     with pytest.raises(AttributeError):
         again.command_rate = 1.0
+
+
+def test_both_observer_bounds_write_their_own_states(two_link):
+    """rate_limit and command_rate together: residual, compensation, flags, in that order."""
+    ctrl = ObserverCompensated(
+        ComputedTorquePD.for_robot(two_link, DT), 50.0, rate_limit=30.0, command_rate=2000.0
+    )
+    assert [n for n, _ in ctrl.state_layout()] == ["residual", "compensation", "rate_limited"]
+    n = two_link.nv
+    q, z = np.array([0.3, 0.5]), np.zeros(n)
+    out = np.full(3 * n, np.nan)
+    seen = False
+    for k in range(40):  # a reference step: the command and the residual move
+        ctrl.update(q, z, q + 0.2, z, z)
+        q = q + 0.001
+        ctrl.state_vector(out)
+        np.testing.assert_array_equal(out[:n], ctrl.residual)
+        np.testing.assert_array_equal(out[n : 2 * n], ctrl.compensation)
+        np.testing.assert_array_equal(out[2 * n :], ctrl._slew.limited)
+        seen |= bool(out[2 * n :].any())
+    assert seen and np.abs(ctrl.residual).max() > 0
+    assert "command_rate=2000" in repr(ctrl) and "rate_limit=30" in repr(ctrl)

@@ -29,8 +29,9 @@ at 600 N m/s: 0.33 s), and the rest of the robot's rate is left to the law.
 ``command_rate`` [N m/s] bounds the whole command instead (or as well), law and
 compensation together, as :class:`~ftc_pin.control.rate.RateLimited` bounds any
 other controller's: tau_cmd,k = clip(sat(tau_nom,k - c_k), tau_cmd,k-1 +-
-command_rate dt). The clamp comes before the observer, which is told the
-command that is sent, so a bound command is not taken for a fault.
+command_rate dt), the first command from the model's gravity at the first
+pose. The clamp comes before the observer, which is told the command that is
+sent, so a bound command is not taken for a fault.
 
 Give the observer the nominal drive model (``drive=``, e.g. a preset's
 :class:`~ftc_pin.plant.Actuators`) on a plant with delay, lag or rate limits,
@@ -103,7 +104,10 @@ class ObserverCompensated(Controller):
         self.reset()
 
     def __repr__(self) -> str:
-        return f"ObserverCompensated({self.inner!r}, observer={self.observer!r})"
+        extra = "" if self.rate_limit is None else f", rate_limit={self.rate_limit:g}"
+        if self.command_rate is not None:
+            extra += f", command_rate={self.command_rate:g}"
+        return f"ObserverCompensated({self.inner!r}, observer={self.observer!r}{extra})"
 
     def __reduce__(self):
         return (
@@ -184,7 +188,7 @@ class ObserverCompensated(Controller):
         if self._clip:  # np.clip(tau, -lim, lim, out=tau), compiled
             saturate(tau, self._limit, tau, self._over)
         if self._slew is not None:  # before the observer: it is told the command sent
-            tau = self._slew(tau)
+            tau = self._slew(tau, None if self._slew.started else terms[4])
         self._r = self.observer.update(q, v, tau, check=False, terms=terms if self._share else None)
         self._steps += 1
         return tau

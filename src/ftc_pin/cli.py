@@ -155,7 +155,7 @@ def _campaign_command(args: argparse.Namespace) -> int:
     from .exceptions import CampaignError
     from .studies.campaign.spec import MAX_SCENARIOS
 
-    where = scheduler_options(args)
+    cluster = scheduler_options(args)
     campaign = load_campaign(args.plan)
     out = Path(args.out or f"campaign-{campaign.name}")
     _check_out_dir(str(out))
@@ -175,7 +175,7 @@ def _campaign_command(args: argparse.Namespace) -> int:
         campaign,
         out,
         workers=args.workers,
-        **where,
+        **cluster,
         keep_series=args.keep_series,
         retry_failed=not args.keep_failed,
         progress=None,

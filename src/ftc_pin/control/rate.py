@@ -10,8 +10,12 @@ command it sent the period before,
 
     tau_k = clip(tau_inner,k, tau_{k-1} - rate dt, tau_{k-1} + rate dt),
 
-with the first command of a run passed as it is (libfranka's ``limitRate``,
-:func:`ftc_pin.plant.stages.rate_limit.rate_limit`, one implementation).
+(libfranka's ``limitRate``, :func:`ftc_pin.plant.stages.rate_limit.rate_limit`,
+one implementation). The first command of a run is bounded the same way from
+the torque that holds the arm at its first measured pose, the model's gravity
+g(q_0): a Franka holds zero torque on the wire before the loop starts and adds
+its own gravity, so that is the command it compares the first one with (a run
+that starts at rest asks for about g(q_0) anyway).
 
 :class:`~ftc_pin.active.ObserverCompensated` takes the same bound as its
 ``command_rate``: there the clamp must come before the momentum observer,
@@ -20,7 +24,9 @@ a fault).
 
 Both record, per period, which joints the bound changed (the controller state
 ``"rate_limited"``, 1.0 where it bound), so that a study can say how often a
-controller leans on its own limit.
+controller leans on its own limit. The loop records a controller's states
+before each period's update, so command k's flags are in row k + 1 and the
+last command's are not recorded.
 """
 
 from __future__ import annotations
@@ -59,8 +65,11 @@ class Slew:
     """
 
     def __init__(self, rate: float, dt: float, n: int) -> None:
-        self.rate = rate
-        self._step = np.full(n, rate * dt)
+        checked = check_rate("rate", rate)
+        if checked is None:
+            raise GainError("rate", rate, "a rate > 0 N m/s")
+        self.rate = checked
+        self._step = np.full(n, checked * dt)
         self._out = np.zeros(n)
         self.limited = np.zeros(n, dtype=bool)
         self.reset()
@@ -69,14 +78,24 @@ class Slew:
         self._last: np.ndarray | None = None
         self.limited[:] = False
 
-    def __call__(self, tau: np.ndarray) -> np.ndarray:
-        """``tau`` clamped to ``rate dt`` from the last output (a new array)."""
-        if self._last is None:
+    @property
+    def started(self) -> bool:
+        """Whether a command has been clamped since the last reset."""
+        return self._last is not None
+
+    def __call__(self, tau: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
+        """``tau`` clamped to ``rate dt`` from the last output (a new array).
+
+        ``held``: the command to be continuous with at the first call after a
+        reset (None: the first command passes as it is).
+        """
+        last = self._last if self._last is not None else held
+        if last is None:
             self._last = np.array(tau, dtype=float)
             self.limited[:] = False
             return self._last.copy()
         out = np.empty_like(self._out)
-        _clamp(tau, self._last, self._step, out, self.limited)
+        _clamp(tau, np.asarray(last, dtype=float), self._step, out, self.limited)
         self._last = out
         return out.copy()
 
@@ -147,6 +166,10 @@ class RateLimited(Controller):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         """The inner controller's torque, clamped to ``rate dt`` from the last one sent."""
-        tau = self._slew(self.inner.compute(q, v, q_ref, v_ref, a_ref, terms))
+        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms)
+        held = None
+        if not self._slew.started:  # the first command: from the torque that holds the arm
+            held = terms[4] if terms is not None else self.robot.gravity_torque(q)
+        tau = self._slew(tau, held)
         self._steps += 1
         return tau

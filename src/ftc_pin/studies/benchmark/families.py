@@ -117,7 +117,7 @@ class Family:
 # design, omega scales the smallest per-joint bandwidth (22 rad/s on the faithful
 # Panda), the same for every family
 _OMEGA = (0.2, 6.0, 1.0)
-_KO = (2.0, 500.0, 30.0)  # K_O dt <= 0.5: the observer's filter well inside its stable range
+_KO = (2.0, 500.0, 30.0)  # at most half the 1 kHz sampling rate (the observer's Euler step)
 _DSMC_SPACE = {
     "omega": _OMEGA,
     "rho": (0.02, 5.0, 1.0),

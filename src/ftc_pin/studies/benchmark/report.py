@@ -206,7 +206,7 @@ def _bound(runs: Sequence[Mapping[str, Any]]) -> str:
     if not shares:
         return "n/a"
     hit = sum(x > 0 for x in shares)
-    return f"{hit}/{len(shares)} runs, max {100 * max(shares):.2g} %"
+    return f"{hit}/{len(shares)} runs, max {100 * max(shares):.3g} %"
 
 
 def pairwise(summary: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
