@@ -219,7 +219,7 @@ def test_both_observer_bounds_write_their_own_states(two_link):
     q, z = np.array([0.3, 0.5]), np.zeros(n)
     out = np.full(3 * n, np.nan)
     seen = False
-    for k in range(40):  # a reference step: the command and the residual move
+    for _ in range(40):  # a reference step: the command and the residual move
         ctrl.update(q, z, q + 0.2, z, z)
         q = q + 0.001
         ctrl.state_vector(out)
