@@ -11,7 +11,7 @@ two-worker figure at least 1.9x the one-worker figure. Each pair must also give
 the same numbers: the same trials, the same rows.
 
 The work grows with ``--scale`` (trials, robots, fault onsets): at ``--scale 2``
-one worker needs about two minutes per study. The fixed cost of a pool (the
+one worker needs two (benchmark, campaign) to about five (tune) minutes per study. The fixed cost of a pool (the
 workers start, import ftc_pin and load their compiled kernels: a few seconds) is then
 a few percent; it is what a short study loses.
 """
@@ -34,20 +34,25 @@ SCRIPTS = {
         from ftc_pin.studies.benchmark.tune import tune
         from ftc_pin.studies.benchmark.cases import DURATION
         fams = ["CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"]
-        doc = tune(["panda"], ["realistic"], OUT, controllers=fams, trials=TRIALS,
+        fams = fams[: max(1, round(len(fams) * SCALE / 4))]  # 5 training runs a trial
+        doc = tune(["panda"], ["faithful"], OUT, controllers=fams, trials=TRIALS,
                    workers=WORKERS, progress=False)
         runs = sum(p["trials"] * p["train_runs"] for p in doc["presets"])
         result = {"simulated_s": runs * DURATION,
                   "numbers": [(p["controller"], p["params"], p["cost"]) for p in doc["presets"]]}
     """,
     "benchmark": """
-        from ftc_pin.studies.benchmark.report import evaluate_all
-        from ftc_pin.studies.benchmark.cases import DURATION
+        from ftc_pin.studies.benchmark.cases import DURATION, cases
+        from ftc_pin.studies.benchmark.evaluate import run_case
+        from ftc_pin.studies.runner import run_all
         fams = ["CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"]
-        fams = fams[: max(1, round(len(fams) * SCALE))]
-        robots = ["panda", "ur5"] if SCALE > 1 else ["panda"]
-        rows = evaluate_all({}, robots, ["realistic", "ideal"], controllers=fams,
-                            workers=WORKERS, progress=False)
+        # held-out runs as the benchmark makes them: every family on the first test
+        # cases of the faithful and the ideal plant (the whole test set is 135 per plant)
+        n = max(1, round(6 * SCALE))
+        tasks = [(f, {}, c) for p in ("faithful", "ideal") for c in cases("panda", p, "test")[:n]
+                 for f in fams]
+        rows = [r for _, r in run_all(run_case, tasks, workers=WORKERS, progress=False,
+                                      cost=lambda t: t[2].cost())]
         result = {"simulated_s": len(rows) * DURATION,
                   "numbers": sorted((r["controller"], r["case"], r["cost"]) for r in rows)}
     """,
@@ -110,7 +115,7 @@ WARM = """
 from ftc_pin.studies.benchmark.cases import cases
 from ftc_pin.studies.benchmark.evaluate import run_case
 for fam in ("CTC-PD", "SMC", "DSMC per joint", "DSMC per joint + observer"):
-    run_case((fam, {}, cases("panda", "realistic", "test")[0]))
+    run_case((fam, {}, cases("panda", "faithful", "test")[0]))
 """
 
 
