@@ -11,9 +11,10 @@ two-worker figure at least 1.9x the one-worker figure. Each pair must also give
 the same numbers: the same trials, the same rows.
 
 The work grows with ``--scale`` (trials, robots, fault onsets): at ``--scale 2``
-one worker needs two (benchmark, campaign) to about five (tune) minutes per study. The fixed cost of a pool (the
-workers start, import ftc_pin and load their compiled kernels: a few seconds) is then
-a few percent; it is what a short study loses.
+one worker needs two (benchmark, campaign) to about five (tune) minutes per study.
+The fixed cost of a pool (the workers start, import ftc_pin and load their
+compiled kernels: a few seconds) is then a few percent; it is what a short study
+loses.
 """
 
 from __future__ import annotations
