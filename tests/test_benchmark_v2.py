@@ -19,11 +19,16 @@ from ftc_pin.runtime.audit import audit
 from ftc_pin.runtime.safety import SafetyLayer, SafetyLimits
 from ftc_pin.studies.benchmark import evaluate as ev
 from ftc_pin.studies.benchmark.cases import (
+    BENCH_ROBOTS,
+    DISTURBANCE,
     DURATION,
     MOVE_UNTIL,
     PAYLOADS,
+    SPEED_SHARE,
     TEST_SEEDS,
     cases,
+    disturbance_of,
+    home_of,
     model_of,
     reference_of,
 )
@@ -155,6 +160,51 @@ def test_the_paths_stay_inside_the_limits():
         q, v, _ = reference_of("panda", path).sample(np.arange(0.0, DURATION, 1e-2))
         assert np.all(q > r.lower_position_limit + 0.05) and np.all(q < r.upper_position_limit)
         assert np.all(np.abs(v) < 0.6 * r.velocity_limit)
+
+
+@pytest.mark.parametrize("robot", list(BENCH_ROBOTS))
+def test_every_robots_paths_ask_at_most_half_its_speed_limits(robot):
+    """The Kinova's 0.63 rad/s shoulders shrink its paths; nobody else's path changes."""
+    r = model_of(robot)
+    for path in (7, 8, 9, 100):
+        ref = reference_of(robot, path)
+        v = ref.sample(np.arange(0.0, DURATION, 1e-3))[1]
+        assert np.all(np.abs(v).max(axis=0) <= SPEED_SHARE * r.velocity_limit * (1 + 1e-9))
+        # the amplitude as drawn (the function's own recipe), unchanged but on the Kinova
+        lo = np.where(np.isfinite(r.lower_position_limit), r.lower_position_limit, -np.pi)
+        hi = np.where(np.isfinite(r.upper_position_limit), r.upper_position_limit, np.pi)
+        home = home_of(robot)
+        room = np.minimum(home - lo, hi - home)
+        amp_max = np.minimum(0.25 * (hi - lo), np.minimum(0.35, 0.8 * room))
+        drawn = amp_max * np.random.default_rng([7, path]).uniform(0.6, 1.0, r.nv)
+        amp = np.asarray(ref.reference.amplitude)
+        if robot == "kinova":
+            assert np.all(amp <= drawn) and np.any(amp < drawn)
+        else:
+            assert np.array_equal(amp, drawn)
+
+
+def test_the_disturbance_asks_no_more_acceleration_than_on_the_panda():
+    """0.2 N m everywhere but on the Kinova, whose amplitude gives the Panda's ||H^-1 d||."""
+
+    def norm(k):
+        return np.abs(np.linalg.inv(model_of(k).mass_matrix(home_of(k)))).sum(axis=1).max()
+
+    for k in ("panda", "ur5", "two_link"):
+        assert disturbance_of(k) == DISTURBANCE == 0.2
+        assert cases(k, "ideal", "test")[0].rig().disturbance.amplitude == 0.2
+    a = disturbance_of("kinova")
+    assert 0 < a < 0.01
+    assert a * norm("kinova") == pytest.approx(DISTURBANCE * norm("panda"), rel=1e-12)
+    rig = cases("kinova", "faithful", "test")[0].rig()
+    assert rig.disturbance.amplitude == a  # the faithful plant has no Panda friction
+
+
+def test_a_healthy_kinova_passes_its_scenario_untuned():
+    """With the paper's 0.2 N m its wrist asked 257 rad/s^2 and the CTC-PID diverged."""
+    c = next(c for c in cases("kinova", "ideal", "test") if c.joint is None)
+    row = ev.run_case(("CTC-PID", {}, c))
+    assert row["status"] == "ok" and row["recovered"] and row["worst_motion"] < 0.005
 
 
 # ------------------------------------------------------------------ the row's definitions

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -20,7 +21,13 @@ import textwrap
 import numpy as np
 import pytest
 
-from ftc_pin import DimensionError, DisturbanceSum, SigmoidFriction, SinusoidalVelocityDisturbance
+from ftc_pin import (
+    DimensionError,
+    DisturbanceSum,
+    FaultError,
+    SigmoidFriction,
+    SinusoidalVelocityDisturbance,
+)
 from ftc_pin._jit import python_function
 from ftc_pin.diagnosis.observer import MomentumObserver
 from ftc_pin.disturbances import GAZ_2019_PANDA_FRICTION
@@ -136,12 +143,14 @@ def test_friction_and_joint_input_equal_the_general_path(seed):
                 u = u - F
             for kernel in (joint_input, python_function(joint_input)):
                 out = np.empty(9)
-                kernel(tau, v, amp, NO_SIG, False, d, c, fr, out)
+                kernel(tau, v, np.full(9, amp), NO_SIG, False, d, c, fr, out)
                 assert same(out, u)
             q, vk, ak = rng.normal(size=9), rng.normal(size=9), rng.normal(size=9)
             for kernel in (stage_input, python_function(stage_input)):
                 qo, vo, out = np.empty(9), np.empty(9), np.empty(9)
-                kernel(q, v, vk, ak, 0.3, qo, vo, tau, amp, NO_SIG, False, d, c, fr, out)
+                kernel(
+                    q, v, vk, ak, 0.3, qo, vo, tau, np.full(9, amp), NO_SIG, False, d, c, fr, out
+                )
                 v_stage = v + 0.3 * ak
                 ref = tau + amp * np.sin(v_stage) if amp >= 0 else tau.copy()
                 if fr:
@@ -171,7 +180,7 @@ def test_sigmoid_friction_input_equals_the_general_path(seed):
                 u = u - (d * v + c * np.sign(v))
             for kernel in (joint_input, python_function(joint_input)):
                 out = np.empty(9)
-                kernel(tau, v, amp, sig, True, d, c, fr, out)
+                kernel(tau, v, np.full(9, amp), sig, True, d, c, fr, out)
                 assert same_but_nan_payload(out, u)
 
 
@@ -194,6 +203,7 @@ def test_sigmoid_friction_is_the_published_model():
     [
         None,
         SinusoidalVelocityDisturbance(0.3),
+        SinusoidalVelocityDisturbance((0.3, 0.0, 0.1, 0.2, 0.05, 0.01, 0.002)),
         SigmoidFriction.panda(),
         DisturbanceSum((SigmoidFriction.panda(), SinusoidalVelocityDisturbance(0.2))),
     ],
@@ -249,6 +259,26 @@ def test_noise_of_one_signal_and_a_new_size():
     st = SensorNoise(np.array(1e-3), np.array(0.0), seed=2)  # one value for every joint
     assert st.step(0.0, np.zeros(3), v)[0].shape == (3,)
     assert st.step(0.0, np.zeros(5), np.ones(5))[0].shape == (5,)  # a new size: new draws
+
+
+def test_a_per_joint_amplitude_of_the_wrong_length_is_refused_by_name(panda):
+    """The engine falls back to the general path, whose call says what is wrong."""
+    eng = PinocchioEngine(panda, SinusoidalVelocityDisturbance((0.2, 0.1)))
+    assert not eng._fused
+    with pytest.raises(FaultError, match="2 values for an arm of 7 joints"):
+        eng.advance(0.0, np.zeros(7), np.zeros(7), np.zeros(7), 1e-3, None)
+
+
+def test_per_joint_amplitudes_are_one_value_each():
+    d = SinusoidalVelocityDisturbance([0.2, 0.0, 0.05])
+    v = np.array([0.3, -1.0, 2.0])
+    assert d.amplitude == (0.2, 0.0, 0.05) and d.bound() == 0.2
+    assert same(d(0.0, v, v), np.array([0.2, 0.0, 0.05]) * np.sin(v))
+    assert same(SinusoidalVelocityDisturbance(0.2)(0.0, v, v), 0.2 * np.sin(v))
+    assert pickle.loads(pickle.dumps(d)) == d
+    for bad in ([0.1, -0.1], [], [[0.1]], [0.1, math.nan], "0.2"):
+        with pytest.raises(FaultError, match="expected a finite value >= 0 N m, or one per joint"):
+            SinusoidalVelocityDisturbance(bad)
 
 
 def test_the_fused_engine_refuses_a_torque_of_the_wrong_size(panda):

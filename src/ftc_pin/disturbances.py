@@ -41,21 +41,48 @@ def _real(x: object) -> float:
 
 @dataclass(frozen=True)
 class SinusoidalVelocityDisturbance(Disturbance):
-    """The paper's tau_d = amplitude * sin(q') per joint (amplitude 0.2 N m)."""
+    """The paper's tau_d = amplitude * sin(q') per joint (amplitude 0.2 N m).
 
-    amplitude: float = 0.2
+    ``amplitude`` is one value for every joint [N m], or one per joint (a
+    sequence, stored as a tuple): a light wrist cannot take the torque a shoulder
+    shrugs off (the benchmark scales it by each joint's inertia).
+    """
+
+    amplitude: float | tuple[float, ...] = 0.2
 
     def __post_init__(self) -> None:
-        a = _real(self.amplitude)
-        if not math.isfinite(a) or a < 0.0:
-            raise FaultError(f"amplitude = {self.amplitude!r}: expected a finite value >= 0 N m")
+        raw = self.amplitude
+        per_joint = isinstance(raw, (tuple, list, np.ndarray))
+        values = [_real(x) for x in (np.ravel(raw) if per_joint else [raw])]  # type: ignore[arg-type]
+        bad = [x for x in values if not math.isfinite(x) or x < 0.0]
+        if bad or not values or (per_joint and np.ndim(raw) != 1):
+            raise FaultError(
+                f"amplitude = {raw!r}: expected a finite value >= 0 N m, or one per joint"
+            )
+        a = tuple(values) if per_joint else values[0]
         object.__setattr__(self, "amplitude", a)
+        object.__setattr__(self, "_a", np.array(a, dtype=float))
+
+    def amplitudes(self, n: int) -> np.ndarray:
+        """The amplitude of each of ``n`` joints [N m] (a fresh array).
+
+        Raises:
+            FaultError: a per-joint amplitude of another length.
+        """
+        if self._a.ndim and self._a.shape != (n,):  # type: ignore[attr-defined]
+            raise FaultError(
+                f"amplitude has {self._a.size} values for an arm of {n} joints"  # type: ignore[attr-defined]
+            )
+        return np.broadcast_to(self._a, (n,)).copy()  # type: ignore[attr-defined]
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.amplitude * np.sin(v)
+        a = self._a  # type: ignore[attr-defined]
+        if a.ndim and a.shape != np.shape(v):
+            self.amplitudes(np.size(v))  # raises, naming both sizes
+        return (self.amplitude if not a.ndim else a) * np.sin(v)
 
     def bound(self) -> float:
-        return self.amplitude
+        return float(np.max(self._a))  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)

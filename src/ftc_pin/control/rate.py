@@ -70,7 +70,6 @@ class Slew:
             raise GainError("rate", rate, "a rate > 0 N m/s")
         self.rate = checked
         self._step = np.full(n, checked * dt)
-        self._out = np.zeros(n)
         self.limited = np.zeros(n, dtype=bool)
         self.reset()
 
@@ -94,7 +93,7 @@ class Slew:
             self._last = np.array(tau, dtype=float)
             self.limited[:] = False
             return self._last.copy()
-        out = np.empty_like(self._out)
+        out = np.empty(self._step.shape)
         _clamp(tau, np.asarray(last, dtype=float), self._step, out, self.limited)
         self._last = out
         return out.copy()

@@ -23,7 +23,7 @@ from ..disturbances import (
     SigmoidFriction,
     SinusoidalVelocityDisturbance,
 )
-from ..exceptions import DimensionError, GainError
+from ..exceptions import DimensionError, FaultError, GainError
 from ..robot.model import Robot
 from .integrators import (
     INTEGRATORS,
@@ -160,7 +160,13 @@ class PinocchioEngine(Engine):
         )
         if fric is not None and len(fric.phi1) != robot.nv:
             self._fused = False  # the general path says what is wrong
-        self._amp = -1.0 if sine is None else float(sine.amplitude)
+        # the sine's amplitude per joint; -1: no sine
+        self._amp = np.full(robot.nv, -1.0)
+        if sine is not None:
+            try:
+                self._amp = np.ascontiguousarray(sine.amplitudes(robot.nv))
+            except FaultError:
+                self._fused = False  # the general path says what is wrong
         self._has_sig = fric is not None
         self._sig = np.zeros((4, robot.nv))
         if fric is not None and self._fused:

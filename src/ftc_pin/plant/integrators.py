@@ -60,8 +60,9 @@ def _sin(x):
 def _input(tau, v, amp, sig, i, has_sig, damping, coulomb, friction):
     """Joint i's tau + (-tau_f(v) + amp sin(v)) - (damping v + coulomb sgn v).
 
-    amp < 0: no sine; ``has_sig``: the sigmoid friction tau_f with the parameters
-    ``sig[:, i]`` (phi_1, phi_2, phi_3, its value at rest); ``friction``: the
+    amp: the sine's amplitude on joint i, < 0 for no sine; ``has_sig``: the
+    sigmoid friction tau_f with the parameters ``sig[:, i]`` (phi_1, phi_2,
+    phi_3, its value at rest); ``friction``: the
     URDF's. The order of the operations is the general path's: a
     :class:`~ftc_pin.DisturbanceSum` of the friction and the sine, added to tau,
     then ``- (damping * v + coulomb * sign(v))``.
@@ -81,9 +82,9 @@ def _input(tau, v, amp, sig, i, has_sig, damping, coulomb, friction):
 
 @jit
 def joint_input(tau, v, amp, sig, has_sig, damping, coulomb, friction, u):
-    """u = the joint input of :func:`_input`, per joint."""
+    """u = the joint input of :func:`_input`, per joint (``amp``: one amplitude per joint)."""
     for i in range(v.shape[0]):
-        u[i] = _input(tau[i], v[i], amp, sig, i, has_sig, damping[i], coulomb[i], friction)
+        u[i] = _input(tau[i], v[i], amp[i], sig, i, has_sig, damping[i], coulomb[i], friction)
 
 
 @jit
@@ -95,7 +96,7 @@ def stage_input(
         q_out[i] = q[i] + c * vk[i]
         vi = v[i] + c * ak[i]
         v_out[i] = vi
-        u[i] = _input(tau[i], vi, amp, sig, i, has_sig, damping[i], coulomb[i], friction)
+        u[i] = _input(tau[i], vi, amp[i], sig, i, has_sig, damping[i], coulomb[i], friction)
 
 
 @jit

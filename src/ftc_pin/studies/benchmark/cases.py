@@ -23,7 +23,9 @@ The run starts on the path (q0, v0 = q_d(0), q_d'(0)); 1 kHz control.
   the identified Panda friction (:data:`~ftc_pin.disturbances.GAZ_2019_PANDA_FRICTION`,
   on the Panda only) that the model does not have, link masses, centres of
   mass and inertias off by a seeded spread, and an unmodelled payload whose mass
-  and place vary between cases; plus the 0.2 sin(q') [N m] disturbance;
+  and place vary between cases; plus the 0.2 sin(q') [N m] disturbance
+  (on every plant; smaller on an arm it would accelerate more than the Panda,
+  :func:`disturbance_of`);
 - ``"faithful_limited"``: the same, with libfranka's ``limit_rate = true``
   (the rate is clamped instead of tripping a reflex).
 
@@ -78,6 +80,12 @@ DT = 1e-3
 MOVE_UNTIL, FADE, REST = 5.0, 1.0, 1.0
 DURATION = MOVE_UNTIL + FADE + REST
 PLANTS = ("ideal", "faithful", "faithful_limited")
+#: the largest share of a joint's URDF speed limit that a path asks for
+SPEED_SHARE = 0.5
+#: the arm whose disturbance the others' are scaled to (:func:`disturbance_of`)
+REFERENCE_ARM = "panda"
+#: the paper's disturbance amplitude [N m]
+DISTURBANCE = 0.2
 
 
 @dataclass(frozen=True)
@@ -132,7 +140,12 @@ def reference_of(key: str, path: int) -> FadeOut:
 
     Joint i moves by a_i sin(2 pi f_i t + phi_i) with a_i in [0.6, 1] of the
     joint's amplitude (a quarter of its range, at most 0.35 rad), f_i in
-    [0.15, 0.35] Hz and phi_i in [0, 2 pi), all drawn from ``path``.
+    [0.15, 0.35] Hz and phi_i in [0, 2 pi), all drawn from ``path``. Where the
+    path's peak speed (fade included) would pass :data:`SPEED_SHARE` of the
+    joint's URDF speed limit, a_i shrinks until it does not: the Kinova's
+    0.63 rad/s shoulders otherwise abort on the speed reflex before any fault.
+    No Panda, UR5 or two-link path is changed by this (their limits are 2.2 to
+    3.2 rad/s, and the paths ask at most 0.8 rad/s).
     """
     r = model_of(key)
     home = home_of(key)
@@ -144,8 +157,15 @@ def reference_of(key: str, path: int) -> FadeOut:
     amp = amp_max * rng.uniform(0.6, 1.0, r.nv)
     freq = rng.uniform(0.15, 0.35, r.nv)
     phase = rng.uniform(0.0, 2 * np.pi, r.nv)
-    moving = Sinusoid(amp, freq, phase, home)
-    return FadeOut(moving, home, MOVE_UNTIL, FADE)
+    ref = FadeOut(Sinusoid(amp, freq, phase, home), home, MOVE_UNTIL, FADE)
+    # the path is linear in a_i about home: scale the joints that are too fast
+    peak = np.abs(ref.sample(np.arange(0.0, DURATION, DT))[1]).max(axis=0)
+    room = SPEED_SHARE * r.velocity_limit
+    fast = np.isfinite(room) & (peak > room)
+    if not fast.any():
+        return ref
+    amp = np.where(fast, amp * room / np.where(fast, peak, 1.0), amp)
+    return FadeOut(Sinusoid(amp, freq, phase, home), home, MOVE_UNTIL, FADE)
 
 
 #: the payloads: (mass [kg], centre of mass [m] in the payload link's frame)
@@ -262,10 +282,30 @@ def true_arm(key: str, split: str, payload: int, spread: int) -> Robot:
     return make_plant(model_of(key), change)
 
 
+def _inverse_inertia_norm(key: str) -> float:
+    """||H(home)^-1||_inf of robot ``key`` [1/(kg m^2)]: the most acceleration per N m."""
+    r = model_of(key)
+    return float(np.abs(np.linalg.inv(r.mass_matrix(home_of(key)))).sum(axis=1).max())
+
+
+def disturbance_of(key: str) -> float:
+    """The amplitude of robot ``key``'s disturbance [N m], the same on every joint.
+
+    The paper's 0.2 N m, scaled down where it would ask more acceleration at
+    home than it asks of the Panda: DISTURBANCE times the smaller of 1 and
+    ||H_panda^-1||_inf / ||H^-1||_inf (both at home; 177 and 11711 1/(kg m^2)
+    for the Kinova). On the Kinova's light wrist 0.2 N m asks hundreds of
+    rad/s^2, through the inertia's coupling too, and no healthy law passes it;
+    no Panda, UR5 or two-link amplitude changes.
+    """
+    scale = _inverse_inertia_norm(REFERENCE_ARM) / _inverse_inertia_norm(key)
+    return DISTURBANCE * min(1.0, scale)
+
+
 def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: int) -> Rig:
     """The plant of a case (module docstring)."""
     model = model_of(key)
-    dist = SinusoidalVelocityDisturbance(0.2)
+    dist = SinusoidalVelocityDisturbance(disturbance_of(key))
     if plant == "ideal":
         return Rig(model, dist, None, None, None, False, 0.0)
     if plant not in PLANTS:
