@@ -19,6 +19,7 @@ import numpy as np
 from ..exceptions import GainError
 from ..robot.model import Robot
 from ..robot.terms import Terms
+from .sampled import held_joints, sampled_inertia
 
 __all__ = ["Controller"]
 
@@ -58,6 +59,18 @@ class Controller(ABC):
         self._data = robot.model.createData()
         self._friction = robot.has_friction
         self._steps = 0
+        # joints a held torque relaxes within one period (ftc_pin.control.sampled)
+        self._held = held_joints(robot, dt)
+
+    def _inertia(self, H: np.ndarray, minv: np.ndarray | None = None) -> np.ndarray:
+        """H with the sampled-data inertia on the joints that need it (else H itself).
+
+        A model-based law calls this on its H before it multiplies an
+        acceleration (:mod:`ftc_pin.control.sampled`).
+        """
+        if not self._held.size:
+            return H
+        return sampled_inertia(H, minv, self.robot.damping, self._held, self.dt)
 
     def reset(self) -> None:
         """Back to the initial state (the simulator calls it before a run)."""

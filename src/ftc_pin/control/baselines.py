@@ -203,6 +203,7 @@ class ComputedTorquePD(_ModelBased):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
+        H = self._inertia(H, None if terms is None else terms.Minv)
         a = a_ref + self._kd * (v_ref - v) + self._kp * (q_ref - q)
         return self._finish(H @ a + C @ v + G + F)
 
@@ -259,6 +260,7 @@ class SlidingModeControl(_ModelBased):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
+        H = self._inertia(H, None if terms is None else terms.Minv)
         z = q - q_ref
         zd = v - v_ref
         S = zd + self._l * z

@@ -373,6 +373,8 @@ class AdaptiveDSMC(Controller):
             H, C, G = terms.H, terms.C, terms.G
             F = terms.F if self._friction else self._zeros
             minv = terms.Minv if self._auto_layer else self._eye
+        if self._held.size:
+            H = self._inertia(H, minv if self._auto_layer else None)
         tau = np.empty(self._n)
         if self._step(q, v, q_ref, v_ref, a_ref, H, C, G, F, minv, self._st, self._p, tau):
             self._raise_non_finite(q, v, q_ref, v_ref, a_ref)
