@@ -65,7 +65,7 @@ def kinova() -> None:
         for family in DEFAULT_FAMILIES:
             for case in runs:
                 print(f"  {family:>26}, path {case.path}: {_row(family, case)}")
-    print("Kinova, ideal plant, path 7, with the paper's 0.2 N m instead:")
+    print("Kinova, ideal plant, path 7 (today's path), with the paper's 0.2 N m instead:")
     old = bench.rig_of
     try:
         bench.rig_of = lambda *a: dataclasses.replace(

@@ -206,6 +206,9 @@ def test_sigmoid_friction_is_the_published_model():
         SinusoidalVelocityDisturbance((0.3, 0.0, 0.1, 0.2, 0.05, 0.01, 0.002)),
         SigmoidFriction.panda(),
         DisturbanceSum((SigmoidFriction.panda(), SinusoidalVelocityDisturbance(0.2))),
+        DisturbanceSum(
+            (SigmoidFriction.panda(), SinusoidalVelocityDisturbance((0.2, 0, 0.1, 0, 0.3, 0, 1)))
+        ),
     ],
 )
 def test_fused_engine_equals_the_general_path(panda, integrator, disturbance):
@@ -276,7 +279,10 @@ def test_per_joint_amplitudes_are_one_value_each():
     assert same(d(0.0, v, v), np.array([0.2, 0.0, 0.05]) * np.sin(v))
     assert same(SinusoidalVelocityDisturbance(0.2)(0.0, v, v), 0.2 * np.sin(v))
     assert pickle.loads(pickle.dumps(d)) == d
-    for bad in ([0.1, -0.1], [], [[0.1]], [0.1, math.nan], "0.2"):
+    assert d(0.0, None, np.ones((4, 3))).shape == (4, 3)  # a batch of states
+    with pytest.raises(FaultError, match=r"\(0.2, 0.0, 0.05\) has 3 values for an arm of 2"):
+        d(0.0, None, np.ones(2))
+    for bad in ([0.1, -0.1], [], [[0.1]], [0.1, math.nan], "0.2", [True, 0.2], [0.1, [0.2]]):
         with pytest.raises(FaultError, match="expected a finite value >= 0 N m, or one per joint"):
             SinusoidalVelocityDisturbance(bad)
 

@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from ftc_pin import AdaptiveDSMC, ComputedTorquePD, load_robot, simulate
+from ftc_pin import (
+    AdaptiveDSMC,
+    ComputedTorquePD,
+    ComputedTorquePID,
+    SlidingModeControl,
+    SuperTwistingSMC,
+    load_robot,
+    simulate,
+)
 from ftc_pin.control.sampled import SAMPLED_FROM, held_joints, sampled_inertia
 from ftc_pin.references import Sinusoid
 from ftc_pin.robot.loading import example_robot_data_dir
@@ -30,10 +38,12 @@ def test_the_held_torque_changes_the_speed_by_exactly_a_dt(x):
     H = np.array([[m]])
     Hs = sampled_inertia(H, None, np.array([d]), np.array([0]), dt)
     tau = d * v + Hs[0, 0] * a
-    v_end = tau / d + (v - tau / d) * math.exp(-d / m * dt)  # the exact solution
-    assert v_end - v == pytest.approx(a * dt, rel=1e-9)
-    assert Hs[0, 0] == pytest.approx(m * x / -math.expm1(-x), rel=1e-12)
-    assert Hs[0, 0] >= m and H[0, 0] == m  # larger, and H is not changed
+    dv = (tau / d - v) * -math.expm1(-d / m * dt)  # the exact solution, without cancellation
+    assert dv == pytest.approx(a * dt, rel=1e-9, abs=0.0)
+    assert Hs[0, 0] == pytest.approx(m * x / -math.expm1(-x), rel=1e-9, abs=0.0)
+    assert Hs[0, 0] > m and H[0, 0] == m  # larger, and H is not changed
+    plain = d * v + m * a  # the continuous-time torque misses by m (x / (1 - e^-x) - 1) a
+    assert (plain / d - v) * -math.expm1(-x) != pytest.approx(a * dt, rel=1e-9, abs=0.0)
 
 
 def test_no_joint_to_correct_gives_h_itself():
@@ -65,18 +75,32 @@ def test_a_for_robot_ctc_tracks_the_xarm7s_last_joint(xarm7):
     assert np.all(late[:6] < 0.01) and late[6] < 0.1
 
 
-def test_every_law_takes_the_same_inertia(xarm7):
-    """The DSMC's H f uses the corrected H too: one period of each law, corrected or not."""
-    q = np.full(xarm7.nv, 0.3)
-    v = np.full(xarm7.nv, 0.1)
-    ctrl = AdaptiveDSMC.for_robot(xarm7, DT, law="per_joint")
-    assert ctrl._held.size == 7
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda r: ComputedTorquePD.for_robot(r, DT),
+        lambda r: ComputedTorquePID.for_robot(r, DT),
+        lambda r: SlidingModeControl.for_robot(r, DT),
+        lambda r: SuperTwistingSMC.for_robot(r, DT),
+        lambda r: AdaptiveDSMC.for_robot(r, DT, law="per_joint"),
+    ],
+    ids=["ctc_pd", "ctc_pid", "smc", "super_twisting", "dsmc_per_joint"],
+)
+def test_every_model_based_law_uses_the_corrected_inertia(xarm7, make):
+    """A law with its correction against the same law without: they differ by dH a."""
+    q, v = np.full(xarm7.nv, 0.3), np.full(xarm7.nv, 0.1)
+    q_ref, v_ref, a_ref = q + 0.01, v, np.full(xarm7.nv, 2.0)
+    on, off = make(xarm7), make(xarm7)
+    assert on._held.size == 7
+    off._held = off._held[:0]
+    got, plain = on.update(q, v, q_ref, v_ref, a_ref), off.update(q, v, q_ref, v_ref, a_ref)
     H = xarm7.mass_matrix(q)
-    assert not np.array_equal(ctrl._inertia(H), H)
-    pd = ComputedTorquePD.for_robot(xarm7, DT)
-    a = np.zeros(xarm7.nv)
-    plain = H @ (pd._kd * -v) + xarm7.nonlinear_effects(q, v) + xarm7.friction(v)
-    got = pd.update(q, v, q, np.zeros(xarm7.nv), a)
-    want = pd._inertia(H) @ (pd._kd * -v) + xarm7.nonlinear_effects(q, v) + xarm7.friction(v)
-    assert np.allclose(got, np.clip(want, -xarm7.effort_limit, xarm7.effort_limit))
-    assert not np.allclose(got, np.clip(plain, -xarm7.effort_limit, xarm7.effort_limit))
+    dH = np.diag(on._inertia(H) - H)
+    assert np.all(dH > 0)
+    diff = got - plain
+    assert np.any(np.abs(diff) > 1e-6)
+    if isinstance(on, ComputedTorquePD):  # the whole difference is dH times the PD's a
+        a = a_ref + on._kd * (v_ref - v) + on._kp * (q_ref - q)
+        lim = xarm7.effort_limit
+        free = np.abs(plain + dH * a) < lim
+        assert np.allclose(diff[free], (dH * a)[free], rtol=1e-9, atol=1e-12)

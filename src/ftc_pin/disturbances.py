@@ -45,7 +45,7 @@ class SinusoidalVelocityDisturbance(Disturbance):
 
     ``amplitude`` is one value for every joint [N m], or one per joint (a
     sequence, stored as a tuple): a light wrist cannot take the torque a shoulder
-    shrugs off (the benchmark scales it by each joint's inertia).
+    shrugs off.
     """
 
     amplitude: float | tuple[float, ...] = 0.2
@@ -53,15 +53,17 @@ class SinusoidalVelocityDisturbance(Disturbance):
     def __post_init__(self) -> None:
         raw = self.amplitude
         per_joint = isinstance(raw, (tuple, list, np.ndarray))
-        values = [_real(x) for x in (np.ravel(raw) if per_joint else [raw])]  # type: ignore[arg-type]
-        bad = [x for x in values if not math.isfinite(x) or x < 0.0]
-        if bad or not values or (per_joint and np.ndim(raw) != 1):
+        items = list(raw) if per_joint else [raw]  # type: ignore[arg-type]
+        values = [_real(x) for x in items]  # NaN for a bool, a string, a nested sequence
+        if not values or any(not math.isfinite(x) or x < 0.0 for x in values):
             raise FaultError(
                 f"amplitude = {raw!r}: expected a finite value >= 0 N m, or one per joint"
             )
         a = tuple(values) if per_joint else values[0]
         object.__setattr__(self, "amplitude", a)
-        object.__setattr__(self, "_a", np.array(a, dtype=float))
+        arr = np.array(a, dtype=float)
+        arr.setflags(write=False)
+        object.__setattr__(self, "_a", arr)
 
     def amplitudes(self, n: int) -> np.ndarray:
         """The amplitude of each of ``n`` joints [N m] (a fresh array).
@@ -69,16 +71,17 @@ class SinusoidalVelocityDisturbance(Disturbance):
         Raises:
             FaultError: a per-joint amplitude of another length.
         """
-        if self._a.ndim and self._a.shape != (n,):  # type: ignore[attr-defined]
+        a = self._a  # type: ignore[attr-defined]
+        if a.ndim and a.shape != (n,):
             raise FaultError(
-                f"amplitude has {self._a.size} values for an arm of {n} joints"  # type: ignore[attr-defined]
+                f"amplitude = {self.amplitude!r} has {a.size} values for an arm of {n} joints"
             )
-        return np.broadcast_to(self._a, (n,)).copy()  # type: ignore[attr-defined]
+        return np.broadcast_to(a, (n,)).copy()
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         a = self._a  # type: ignore[attr-defined]
-        if a.ndim and a.shape != np.shape(v):
-            self.amplitudes(np.size(v))  # raises, naming both sizes
+        if a.ndim and np.shape(v)[-1:] != a.shape:
+            self.amplitudes(np.shape(v)[-1] if np.ndim(v) else 1)  # raises, naming both
         return (self.amplitude if not a.ndim else a) * np.sin(v)
 
     def bound(self) -> float:

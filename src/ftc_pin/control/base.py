@@ -39,6 +39,9 @@ class Controller(ABC):
     """
 
     backend: str = "python"
+    #: the joints whose inertia :meth:`_inertia` corrects; a model-based law sets them
+    #: with :meth:`_find_held_joints` (ftc_pin.control.sampled)
+    _held: np.ndarray = np.zeros(0, dtype=np.intp)
     #: whether :meth:`compute` uses H^-1 from the shared terms (a period-sized layer)
     needs_minv: bool = False
 
@@ -59,8 +62,10 @@ class Controller(ABC):
         self._data = robot.model.createData()
         self._friction = robot.has_friction
         self._steps = 0
-        # joints a held torque relaxes within one period (ftc_pin.control.sampled)
-        self._held = held_joints(robot, dt)
+
+    def _find_held_joints(self) -> None:
+        """Find the joints a held torque relaxes within one period (a model-based law's init)."""
+        self._held = held_joints(self.robot, self.dt)
 
     def _inertia(self, H: np.ndarray, minv: np.ndarray | None = None) -> np.ndarray:
         """H with the sampled-data inertia on the joints that need it (else H itself).

@@ -130,6 +130,7 @@ class _ModelBased(Controller):
             raise GainError("clip_to_effort", True, "a robot with effort limits on every joint")
         self._clip = bool(clip_to_effort)
         self._dynamics = DynamicsTerms(robot)
+        self._find_held_joints()
 
     @property
     def clip_to_effort(self) -> bool:
@@ -203,7 +204,8 @@ class ComputedTorquePD(_ModelBased):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
-        H = self._inertia(H, None if terms is None else terms.Minv)
+        if self._held.size:
+            H = self._inertia(H, None if terms is None else terms.Minv)
         a = a_ref + self._kd * (v_ref - v) + self._kp * (q_ref - q)
         return self._finish(H @ a + C @ v + G + F)
 
@@ -260,7 +262,8 @@ class SlidingModeControl(_ModelBased):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
-        H = self._inertia(H, None if terms is None else terms.Minv)
+        if self._held.size:
+            H = self._inertia(H, None if terms is None else terms.Minv)
         z = q - q_ref
         zd = v - v_ref
         S = zd + self._l * z

@@ -146,6 +146,7 @@ class AdaptiveDSMC(Controller):
         self._zeros = np.zeros(n)
         self._eye = np.eye(n)
         self._auto_layer = options.switch == "auto"
+        self._find_held_joints()
         self.needs_minv = self._auto_layer
         self._plain_q = robot.nq == robot.nv  # no continuous joint: q is Pinocchio's q
         self._est = n if options.law == "per_joint" else 1

@@ -130,7 +130,8 @@ class ComputedTorquePID(_ModelBased):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
-        H = self._inertia(H, None if terms is None else terms.Minv)
+        if self._held.size:
+            H = self._inertia(H, None if terms is None else terms.Minv)
         z = q - q_ref
         a = a_ref - self._kd * (v - v_ref) - self._kp * z - self._ki * self._int
         tau = H @ a + C @ v + G + F

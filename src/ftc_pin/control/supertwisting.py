@@ -118,7 +118,8 @@ class SuperTwistingSMC(_ModelBased):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         H, C, G, F = self._terms(q, v) if terms is None else terms[2:6]
-        H = self._inertia(H, None if terms is None else terms.Minv)
+        if self._held.size:
+            H = self._inertia(H, None if terms is None else terms.Minv)
         zd = v - v_ref
         S = zd + self._l * (q - q_ref)
         sg = np.sign(S)

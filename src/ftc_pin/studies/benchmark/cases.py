@@ -144,8 +144,8 @@ def reference_of(key: str, path: int) -> FadeOut:
     path's peak speed (fade included) would pass :data:`SPEED_SHARE` of the
     joint's URDF speed limit, a_i shrinks until it does not: the Kinova's
     0.63 rad/s shoulders otherwise abort on the speed reflex before any fault.
-    No Panda, UR5 or two-link path is changed by this (their limits are 2.2 to
-    3.2 rad/s, and the paths ask at most 0.8 rad/s).
+    No Panda, UR5 or two-link path is changed by this (their limits are 2.2 rad/s
+    and more, and their paths ask at most 0.8 rad/s: a third of the Panda's).
     """
     r = model_of(key)
     home = home_of(key)
@@ -282,6 +282,7 @@ def true_arm(key: str, split: str, payload: int, spread: int) -> Robot:
     return make_plant(model_of(key), change)
 
 
+@lru_cache(maxsize=16)
 def _inverse_inertia_norm(key: str) -> float:
     """||H(home)^-1||_inf of robot ``key`` [1/(kg m^2)]: the most acceleration per N m."""
     r = model_of(key)
@@ -298,6 +299,8 @@ def disturbance_of(key: str) -> float:
     rad/s^2, through the inertia's coupling too, and no healthy law passes it;
     no Panda, UR5 or two-link amplitude changes.
     """
+    if key == REFERENCE_ARM:
+        return DISTURBANCE
     scale = _inverse_inertia_norm(REFERENCE_ARM) / _inverse_inertia_norm(key)
     return DISTURBANCE * min(1.0, scale)
 
