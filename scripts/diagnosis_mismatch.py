@@ -17,6 +17,23 @@ Every run uses the benchmark's tuned CTC-PID (``benchmark-out/presets.json``, or
 
     python scripts/diagnosis_mismatch.py                 # about 15 min on 2 cores
     python scripts/diagnosis_mismatch.py --hours 0.05 --faults 6   # a smoke run
+    python scripts/diagnosis_mismatch.py --know friction,filter --hours 0.1
+
+**What must the observer know?** ``--know`` hands the observer what a Franka's
+controller can know but the default residual does not use, one item at a time,
+calibration included:
+
+- ``filter``: the torque the robot was actually sent, libfranka's 100 Hz
+  low-pass included (the recorded wire command plus the robot's own gravity;
+  on a Franka, ``tau_J_d`` and the robot's gravity model), instead of the
+  controller's command;
+- ``friction``: the identified Panda friction (Gaz et al. 2019, the plant's own,
+  at the measured speed) added to the torque the observer balances (it then
+  passes through the nominal drive model with the command: 2 ms of delay and
+  lag that the plant's friction does not have).
+
+Neither the payload (it changes from run to run) nor the 0.2 sin(q') disturbance
+is known in any variant.
 
 It prints its figures; nothing is written to the docs.
 """
@@ -31,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ftc_pin import SigmoidFriction
 from ftc_pin.analysis.feasibility import check_feasible
 from ftc_pin.diagnosis import ResidualSettings, calibrate_thresholds, diagnose, replay
 from ftc_pin.diagnosis import metrics as dm
@@ -93,18 +111,33 @@ def _run(case: Case, params: dict):
     return res, rig
 
 
+KNOWN = ("filter", "friction")
+
+
+def _observed_torque(res, know: frozenset) -> np.ndarray:
+    """The torque the observer balances: the command, or what ``know`` adds to it."""
+    tau = res.tau_cmd
+    if "filter" in know and "tau_sent" in res.extras:
+        tau = res.extras["tau_sent"] + res.extras.get("tau_robot", 0.0)
+    if "friction" in know:
+        fric = SigmoidFriction.panda()
+        tau = tau - np.array([fric.torque(v) for v in res.v_meas])
+    return tau
+
+
 def run_calibration(args: tuple) -> np.ndarray:
-    case, params = args
+    case, params, know = args
     res, rig = _run(case, params)
-    return replay(model_of("panda"), DT, res.q_meas, res.v_meas, res.tau_cmd, _settings(rig))[
-        "residual"
-    ]
+    tau = _observed_torque(res, know)
+    return replay(model_of("panda"), DT, res.q_meas, res.v_meas, tau, _settings(rig))["residual"]
 
 
 def run_judged(args: tuple) -> dict:
-    case, params, thresholds = args
+    case, params, thresholds, know = args
     res, rig = _run(case, params)
     th = replace(thresholds, settings=_settings(rig))  # the same drive and sensor models
+    if know:
+        res = replace(res, tau_cmd=_observed_torque(res, know))
     d = diagnose(res, None, th)
     return {
         "case": case.label,
@@ -122,11 +155,20 @@ def main() -> None:
     ap.add_argument("--faults", type=int, default=None, help="at most this many test faults")
     ap.add_argument("--calibration-runs", type=int, default=8)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument(
+        "--know",
+        default="",
+        help=f"comma-separated, of {', '.join(KNOWN)}: what the observer is given (docstring)",
+    )
     a = ap.parse_args()
+    know = frozenset(k for k in a.know.split(",") if k)
+    if not know <= set(KNOWN):
+        ap.error(f"--know: {sorted(know - set(KNOWN))} not one of {', '.join(KNOWN)}")
     params = _params()
     print(f"controller {CONTROLLER} {params or '(for_robot)'}")
+    print(f"the observer knows: {', '.join(sorted(know)) or 'the model only'}")
     train = next(c for c in cases("panda", "faithful", "train") if c.joint is None)
-    cal = [(replace(train, seed=1 + i), params) for i in range(a.calibration_runs)]
+    cal = [(replace(train, seed=1 + i), params, know) for i in range(a.calibration_runs)]
     runs = [r for _, r in run_all(run_calibration, cal, workers=a.workers, progress=False)]
     settings = _settings(train.rig())
     th = calibrate_thresholds(
@@ -159,7 +201,7 @@ def main() -> None:
         ).recoverable:
             faults.append(c)
     faults = faults[: a.faults] if a.faults else faults
-    items = [(c, params, th) for c in healthy + faults]
+    items = [(c, params, th, know) for c in healthy + faults]
     rows = [r for _, r in run_all(run_judged, items, workers=a.workers, desc="diagnosis")]
     hv = [r for r in rows if r["joint"] is None]
     fv = [r for r in rows if r["joint"] is not None]
