@@ -34,7 +34,7 @@ import numpy as np
 from ftc_pin.analysis.stats import paired
 from ftc_pin.studies.benchmark import tune as tuning
 from ftc_pin.studies.benchmark.cases import cases
-from ftc_pin.studies.benchmark.evaluate import DIVERGED_RAD, run_case
+from ftc_pin.studies.benchmark.evaluate import BANDS, DIVERGED_RAD, run_case
 from ftc_pin.studies.provenance import code_identity
 from ftc_pin.studies.runner import Runner
 
@@ -78,6 +78,19 @@ def _published(folder: Path) -> dict[str, dict[str, dict]]:
 def _err(r: dict) -> float:
     v = float(r["rms_motion"]) if r["rms_motion"] != "" else math.nan
     return DIVERGED_RAD if r["status"] != "ok" or not math.isfinite(v) else v
+
+
+def misses(by_case: dict[str, dict], feasible: list[str]) -> str:
+    """Which recoverable faults a row set misses: the position band, the paths."""
+    out = [by_case[k] for k in feasible if by_case[k]["recovered"] != "True"]
+    inside = sum(r["status"] == "ok" and float(r["worst_motion"]) <= BANDS[0] for r in out)
+    paths: dict[str, int] = {}
+    for r in out:
+        paths[r["path"]] = paths.get(r["path"], 0) + 1
+    return (
+        f"its {len(out)} misses: {inside} within the {BANDS[0]:g} rad position band throughout "
+        f"(they miss the {BANDS[1]:g} rad/s speed band); by path {dict(sorted(paths.items()))}"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -140,6 +153,7 @@ def main(argv: list[str] | None = None) -> None:
             f"| {name} | {counts.get(name, '?')} | {rec}/{len(feasible)} | {ok}/{len(healthy)} "
             f"| {np.median(e):.3g} | {e.max():.3g} |"
         )
+    print(misses(mine, feasible))
     print("\nPaired on the recoverable faults (exact McNemar on recovered, Wilcoxon on RMS):")
     for name, by_case in published.items():
         ra = np.array([mine[k]["recovered"] == "True" for k in feasible])
