@@ -51,12 +51,20 @@ def _row(family: str, case: bench.Case) -> str:
 def kinova() -> None:
     print(f"Kinova: disturbance amplitude {bench.disturbance_of('kinova'):.4g} N m (was 0.2)")
     r = bench.model_of("kinova")
+    grid = np.arange(0.0, bench.DURATION, DT)
     for key in ("panda", "kinova"):
         H = bench.model_of(key).mass_matrix(bench.home_of(key))
         norm = np.abs(np.linalg.inv(H)).sum(axis=1).max()
         print(
             f"  {key} at home: diag H [kg m^2]", np.round(np.diag(H), 5), f"||H^-1||_inf {norm:.4g}"
         )
+    for key in ("panda", "ur5", "two_link"):  # unchanged by the cap
+        rk = bench.model_of(key)
+        share = max(
+            float(np.max(np.abs(bench.reference_of(key, p).sample(grid)[1]) / rk.velocity_limit))
+            for p in (*bench.TEST_PATHS, bench.TRAIN_PATH)
+        )
+        print(f"  {key}: largest peak speed / limit over the paths {share:.2f}")
     for path in bench.TEST_PATHS:
         ref = bench.reference_of("kinova", path)
         v = ref.sample(np.arange(0.0, bench.DURATION, DT))[1]
