@@ -36,6 +36,7 @@ from ftc_pin.studies.benchmark.page import write_report
 from ftc_pin.studies.benchmark.report import pairwise, summarize
 from ftc_pin.studies.benchmark.tune import FamilyTuning, binding
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
+from ftc_pin.studies.rows import _recovery
 
 GAIN = 1e-3 / (1e-3 + 1 / (2 * math.pi * 100.0))
 
@@ -217,14 +218,14 @@ def test_recovered_means_back_in_both_bands_while_moving_and_for_good():
     z = np.zeros((t.size, 2))
     zd = np.zeros((t.size, 2))
     z[(t > 2.0) & (t < 3.0), 1] = 0.05  # out of the position band until 3 s
-    assert ev._recovery(_fake(t, z, zd), 1.9) == pytest.approx(3.0, abs=1e-3)
+    assert _recovery(_fake(t, z, zd), 1.9, ev.WINDOW, ev.JUDGING) == pytest.approx(3.0, abs=1e-3)
     zd[(t > 3.2) & (t < 3.3), 0] = 0.2  # then out of the speed band once more
-    assert ev._recovery(_fake(t, z, zd), 1.9) == pytest.approx(3.3, abs=1e-3)
+    assert _recovery(_fake(t, z, zd), 1.9, ev.WINDOW, ev.JUDGING) == pytest.approx(3.3, abs=1e-3)
     zd[(t > MOVE_UNTIL - 0.4) & (t < MOVE_UNTIL - 0.3), 0] = 0.2  # too late: < 0.5 s held
-    assert ev._recovery(_fake(t, z, zd), 1.9) == math.inf
+    assert _recovery(_fake(t, z, zd), 1.9, ev.WINDOW, ev.JUDGING) == math.inf
     zd[:] = 0.0
     z[t > MOVE_UNTIL, 0] = 0.5  # settling after the motion ends does not count either way
-    assert ev._recovery(_fake(t, z, zd), 1.9) == pytest.approx(3.0, abs=1e-3)
+    assert _recovery(_fake(t, z, zd), 1.9, ev.WINDOW, ev.JUDGING) == pytest.approx(3.0, abs=1e-3)
 
 
 def test_a_failed_run_costs_the_most_and_counts_as_the_bound():

@@ -66,10 +66,10 @@ COMPARE = [
     "onset",
     "status",
     "recovered",
-    "fault_tolerance_time",
-    "rms_after",
-    "max_after",
-    "peak_torque",
+    "recover_time",
+    "rms_motion",
+    "worst_motion",
+    "peak_effort",
     "energy",
 ]
 
@@ -110,8 +110,8 @@ def test_local_pool_and_dask_local_cluster_give_identical_tables(plan, tmp_path)
     t = local.table
     hard = t[(t["factor"] == 0.3)]
     assert (
-        hard[hard["controller"] == "DSMC per joint"]["rms_after"].max()
-        < hard[hard["controller"] == "CTC-PD"]["rms_after"].min()
+        hard[hard["controller"] == "DSMC per joint"]["rms_motion"].max()
+        < hard[hard["controller"] == "CTC-PD"]["rms_motion"].min()
     )
     files = report(tmp_path / "local")
     assert any(p.name.startswith("recovery_vs_factor") for p in files)
@@ -135,7 +135,7 @@ def test_diverging_scenario_is_a_failed_row_and_others_complete(tmp_path):
     t = res.table.set_index("controller")
     assert t.loc["wild", "status"] == "diverged"
     assert "diverged at t =" in t.loc["wild", "error"]
-    assert t.loc["CTC-PD", "status"] == "ok" and np.isfinite(t.loc["CTC-PD", "rms_after"])
+    assert t.loc["CTC-PD", "status"] == "ok" and np.isfinite(t.loc["CTC-PD", "rms_motion"])
     assert res.failed == 0
 
 

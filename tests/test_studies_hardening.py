@@ -105,7 +105,7 @@ def test_a_signals_stop_the_runs_and_never_become_rows(tmp_path, monkeypatch):
     monkeypatch.setattr(ScenarioSpec, "scenario", interrupted)
     with pytest.raises(Interrupted):
         run_scenario(spec)
-    monkeypatch.setattr(evaluate, "simulate", interrupted)
+    monkeypatch.setattr(evaluate.Scenario, "run", interrupted)
     case = cases("two_link", "ideal", "train")[0]
     with pytest.raises(Interrupted):
         evaluate.run_case(("CTC-PD", {}, case))

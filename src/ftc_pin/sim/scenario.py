@@ -18,6 +18,7 @@ from ..plant.presets import PlantPreset
 from ..plant.sensors import Sensors
 from ..references import Reference
 from ..robot.model import Robot
+from ..runtime.safety import SafetyLimits
 from .loop import simulate
 from .result import SimulationResult
 
@@ -52,6 +53,8 @@ class Scenario:
     actuators: Actuators | None = None
     sensors: Sensors | None = None
     engine: str = "pinocchio"
+    safety: SafetyLimits | None = None
+    robot_gravity: bool = False
     name: str = ""
 
     def run(self, *, progress: bool | None = None) -> SimulationResult:
@@ -74,6 +77,8 @@ class Scenario:
             actuators=self.actuators,
             sensors=self.sensors,
             engine=self.engine,
+            safety=self.safety,
+            robot_gravity=self.robot_gravity,
         )
 
     def realistic(self, preset: PlantPreset, *, plant: Robot | None = None) -> Scenario:

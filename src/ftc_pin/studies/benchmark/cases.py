@@ -45,24 +45,17 @@ from functools import lru_cache
 
 import numpy as np
 
-from ...disturbances import (
-    Disturbance,
-    DisturbanceSum,
-    SigmoidFriction,
-    SinusoidalVelocityDisturbance,
-)
+from ...disturbances import SigmoidFriction, SinusoidalVelocityDisturbance
 from ...exceptions import GainError
 from ...faults.spec import make_fault
-from ...plant.actuators import Actuators
-from ...plant.change import Payload, PlantChange
-from ...plant.model import make_plant
-from ...plant.sensors import Sensors
+from ...plant.change import Payload
 from ...references import FadeOut, Sinusoid
 from ...robot.loading import example_robot_data_dir, load_robot
 from ...robot.model import Robot
-from ...runtime.safety import SafetyLimits
+from .. import rigs
 from ..campaign.estimate import STEP_US, STEP_US_PER_DOF
 from ..panda import PANDA_HOME
+from ..rigs import Rig, build_rig
 
 __all__ = [
     "BENCH_ROBOTS",
@@ -250,36 +243,12 @@ class Case:
         return rig_of(self.robot, self.plant, self.split, self.payload, self.spread, self.seed)
 
 
-@dataclass(frozen=True)
-class Rig:
-    """What a plant is made of, for one case: the true arm, drive, sensors and the robot's rules."""
-
-    plant: Robot
-    disturbance: Disturbance
-    actuators: Actuators | None
-    sensors: Sensors | None
-    safety: SafetyLimits | None
-    robot_gravity: bool
-    latency: float
-
-
-#: spread of the true link parameters around the model's (faithful plants)
-MASS_SPREAD, COM_SPREAD, INERTIA_SPREAD = 0.05, 0.005, 0.10
-
-
 @lru_cache(maxsize=32)
 def true_arm(key: str, split: str, payload: int, spread: int) -> Robot:
     """The true arm of a faithful plant: the model with a payload and a seeded spread."""
     b = bench_robot(key)
     mass, com = PAYLOADS[split][payload]
-    change = PlantChange(
-        payloads=(Payload(b.payload_link, mass, com),),
-        seed=spread,
-        mass_spread=MASS_SPREAD,
-        com_spread=COM_SPREAD,
-        inertia_spread=INERTIA_SPREAD,
-    )
-    return make_plant(model_of(key), change)
+    return rigs.true_arm(model_of(key), Payload(b.payload_link, mass, com), spread)
 
 
 @lru_cache(maxsize=16)
@@ -306,30 +275,22 @@ def disturbance_of(key: str) -> float:
 
 
 def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: int) -> Rig:
-    """The plant of a case (module docstring)."""
+    """The plant of a case (module docstring), by the one plant builder (:mod:`..rigs`)."""
     model = model_of(key)
     dist = SinusoidalVelocityDisturbance(disturbance_of(key))
     if plant == "ideal":
-        return Rig(model, dist, None, None, None, False, 0.0)
+        return build_rig(model, "ideal", DT, disturbance=dist)
     if plant not in PLANTS:
         raise GainError("plant", plant, f"one of {', '.join(PLANTS)}")
-    arm = true_arm(key, split, payload, spread)
-    if key == "panda":
-        dist = DisturbanceSum((SigmoidFriction.panda(), dist))
-    # the drive saturates the total joint torque at the URDF's effort limit (physics); the
-    # robot's range rule (an abort) is on the wire command, as the other rules are
-    actuators = Actuators(effort_limit="urdf", time_constant=1e-3, delay=1e-3)
-    sensors = Sensors(
-        position_noise=2e-5,
-        resolution=2.0 * np.pi / 2**19,
-        velocity="measured",
-        velocity_noise=1e-3,
+    return build_rig(
+        model,
+        plant,
+        DT,
+        disturbance=dist,
+        arm=true_arm(key, split, payload, spread),
+        friction=SigmoidFriction.panda() if key == "panda" else None,
         seed=seed,
     )
-    safety = SafetyLimits.franka(limit_rate=plant == "faithful_limited")
-    # delay + lag + the command filter's time constant + half a period of hold
-    latency = 1e-3 + 1e-3 + 1.0 / (2 * np.pi * 100.0) + 0.5 * DT
-    return Rig(arm, dist, actuators, sensors, safety, True, latency)
 
 
 #: the test grid: remaining effectiveness, onsets [s], paths, noise seeds

@@ -23,7 +23,9 @@ two periods after an onset). The ``faithful_limited`` plant adds libfranka's
 own rate limiter (``limit_rate = true``) behind it.
 
 Every family is a kind of the one controller registry
-(:mod:`ftc_pin.control.registry`) built by its ``for_robot`` design
+(:mod:`ftc_pin.control.registry`), assembled with its observer and rate bound
+as a campaign's controllers are (:func:`ftc_pin.studies.controllers.assemble`),
+built by its ``for_robot`` design
 (:func:`ftc_pin.control.workspace.design`), whose dimensionless scale factors
 the tuner searches, so that every controller gets
 the same kind of search: a box around its ``for_robot`` point, on a log scale,
@@ -37,13 +39,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from ...active import ObserverCompensated
 from ...control.base import Controller
-from ...control.rate import RateLimited
 from ...control.registry import build_controller
 from ...exceptions import GainError
 from ...plant.actuators import Actuators
 from ...robot.model import Robot
+from ..controllers import assemble
 
 __all__ = ["COMMAND_RATE", "DEFAULT_FAMILIES", "DESIGN", "FAMILIES", "Family", "family"]
 
@@ -105,9 +106,8 @@ class Family:
         if latency:
             opts["latency"] = latency
         ctrl = build_controller(self.kind, robot, dt, "for_robot", opts)
-        if self.active:
-            return ObserverCompensated(ctrl, p["K_O"], drive=drive, command_rate=COMMAND_RATE)
-        return RateLimited(ctrl, COMMAND_RATE)
+        observer = float(p["K_O"]) if self.active else None
+        return assemble(ctrl, observer=observer, drive=drive, command_rate=COMMAND_RATE)
 
 
 # the boxes, widened where the 0.2 tuning bound at an edge (omega at its 4.0 ceiling, the

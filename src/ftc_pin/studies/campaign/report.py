@@ -14,55 +14,71 @@ __all__ = ["report", "summarize"]
 
 
 def summarize(df):
-    """Per robot, plant and controller: runs, recovery rate, median times and errors.
+    """Per robot, plant and controller: runs, recoveries, errors while moving, failures.
 
-    ``faulted runs`` and ``healthy runs`` count every run; the recovery rate and
-    the medians are over the faulted runs (the medians over those that did not
-    diverge or fail), ``healthy recovered`` counts the healthy runs that met the
-    same bands.
+    ``faulted runs`` and ``healthy runs`` count every run; ``recoverable``
+    counts the faulted runs the feasibility oracle calls physically
+    recoverable, and the recovery rate is over those (the others are listed
+    apart, in ``infeasible``). ``healthy recovered`` counts the healthy runs
+    that met the same bands. The medians and the worst case are over every
+    recoverable faulted run, the aborted, diverged and failed ones included
+    (their error counts as the divergence bound, 1 rad); the recovery time's
+    median is over the recovered runs. ``aborted`` counts the runs the robot's
+    rules stopped; ``diverged or failed`` the others that did not finish.
     """
     pd = pandas()
     rows: list[dict[str, object]] = []
     for (robot, plant, ctrl), all_runs in df.groupby(["robot", "plant", "controller"], sort=True):
-        g = all_runs[all_runs["fault_kind"] != "none"]
+        faulted = all_runs[all_runs["fault_kind"] != "none"]
         healthy = all_runs[all_runs["fault_kind"] == "none"]
-        ok = g[g["status"] == "ok"]
+        feasible = faulted["feasible"].astype(bool)
+        g = faulted[feasible]
         rec = g["recovered"].astype(bool)
         rows.append(
             {
                 "robot": robot,
                 "plant": plant,
                 "controller": ctrl,
-                "faulted runs": len(g),
+                "faulted runs": len(faulted),
+                "recoverable": len(g),
+                "infeasible": int((~feasible).sum()),
+                "recovered": int(rec.sum()),
+                "recovery rate": float(rec.mean()) if len(g) else math.nan,
                 "healthy runs": len(healthy),
                 "healthy recovered": int(healthy["recovered"].astype(bool).sum()),
-                "diverged or failed": int((all_runs["status"] != "ok").sum()),
-                "recovery rate": float(rec.mean()) if len(g) else math.nan,
-                "median fault-tolerance time [s]": float(
-                    ok.loc[ok["recovered"].astype(bool), "fault_tolerance_time"].median()
-                ),
-                "median post-fault RMS [rad]": float(ok["rms_after"].median()),
-                "median peak torque [N m]": float(ok["peak_torque"].median()),
-                "median xi_hat - 1/e at the end": float(ok["xi_error"].median())
-                if "xi_error" in ok
+                "aborted": int((all_runs["status"] == "aborted").sum()),
+                "diverged or failed": int(all_runs["status"].isin(["diverged", "failed"]).sum()),
+                "median recovery time [s]": float(g.loc[rec, "recover_time"].median()),
+                "median RMS while moving [rad]": float(g["rms_motion"].median()),
+                "worst error while moving [rad]": float(g["worst_motion"].max())
+                if len(g)
                 else math.nan,
+                "median peak effort": float(g["peak_effort"].median()),
+                "median xi_hat - 1/e at the end": float(g["xi_error"].median()),
             }
         )
-    columns = [
-        "robot",
-        "plant",
-        "controller",
-        "faulted runs",
-        "healthy runs",
-        "healthy recovered",
-        "diverged or failed",
-        "recovery rate",
-        "median fault-tolerance time [s]",
-        "median post-fault RMS [rad]",
-        "median peak torque [N m]",
-        "median xi_hat - 1/e at the end",
-    ]
-    return pd.DataFrame(rows, columns=columns)
+    return pd.DataFrame(rows, columns=_SUMMARY)
+
+
+_SUMMARY = [
+    "robot",
+    "plant",
+    "controller",
+    "faulted runs",
+    "recoverable",
+    "infeasible",
+    "recovered",
+    "recovery rate",
+    "healthy runs",
+    "healthy recovered",
+    "aborted",
+    "diverged or failed",
+    "median recovery time [s]",
+    "median RMS while moving [rad]",
+    "worst error while moving [rad]",
+    "median peak effort",
+    "median xi_hat - 1/e at the end",
+]
 
 
 def report(out_dir: str | Path, *, figures: bool = True) -> list[Path]:
@@ -182,13 +198,13 @@ def _plots(df, out: Path) -> list[Path]:
             _title(
                 fig,
                 f"{robot}, {plant} plant: recovery against fault factor "
-                f"(|z| and |z'| back in their bands for good)",
+                f"(|z| and |z'| back in their bands for good while the reference moves)",
             )
             p = out / f"recovery_vs_factor_{stem}.png"
             fig.savefig(p)
             plt.close(fig)
             files.append(p)
-            # a run that never leaves its bands has a fault-tolerance time of 0: those
+            # a run that never leaves its bands has a recovery time of 0: those
             # are counted in the labels, and only the runs that left the bands and came
             # back are drawn, one dot each, on a log axis (a boxplot was mostly zeros)
             ctrls_g = sorted(g["controller"].unique())
@@ -198,7 +214,7 @@ def _plots(df, out: Path) -> list[Path]:
             for i, ctrl in enumerate(ctrls_g):
                 gc = g[g["controller"] == ctrl]
                 rec = gc["recovered"].astype(bool)
-                ft = gc.loc[rec, "fault_tolerance_time"].to_numpy(dtype=float)
+                ft = gc.loc[rec, "recover_time"].to_numpy(dtype=float)
                 left = ft[ft > 0]
                 stayed = int((ft <= 0).sum())
                 lost = int((~rec).sum())
@@ -232,9 +248,9 @@ def _plots(df, out: Path) -> list[Path]:
                     ha="center",
                     va="center",
                 )
-            ax.set_xlabel("fault-tolerance time of runs that left the bands and came back [s]")
-            _title(fig, f"{robot}, {plant} plant: fault-tolerance time (dots: runs, bar: median)")
-            p = out / f"fault_tolerance_time_{stem}.png"
+            ax.set_xlabel("recovery time of runs that left the bands and came back [s]")
+            _title(fig, f"{robot}, {plant} plant: recovery time (dots: runs, bar: median)")
+            p = out / f"recovery_time_{stem}.png"
             fig.savefig(p)
             plt.close(fig)
             files.append(p)

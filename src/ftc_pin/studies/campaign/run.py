@@ -20,10 +20,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from ...analysis.feasibility import check_feasible
 from ...exceptions import DivergenceError
+from ...faults.actuator import ActuatorFault
 from ..provenance import digest
+from ..rows import METRICS, failure, judge
 from ..runner import Interrupted, run_all
 from .spec import Campaign, ScenarioSpec
 from .storage import Planned, load_rows, rows_dir, write_plan, write_row, write_series, write_table
@@ -43,55 +44,39 @@ def _plan(specs: list[ScenarioSpec]) -> dict[str, Planned]:
 
 
 def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str, Any]:
-    """Run one scenario and return its row; failures become rows, a signal raises."""
+    """Run one scenario and return its row; failures become rows, a signal raises.
+
+    The row is the scenario's parameter columns, the feasibility oracle's
+    ``feasible`` and ``why`` (on the true arm, its friction and disturbance
+    included), and the metric columns of the one row schema
+    (:mod:`ftc_pin.studies.rows`), judged by the campaign's bands while the
+    reference moves.
+    """
     row = spec.params()
     t0 = time.perf_counter()
-    metrics: dict[str, Any] = {
-        "status": "ok",
-        "error": "",
-        "recovered": False,
-        "fault_tolerance_time": math.nan,
-        "rms_before": math.nan,
-        "max_before": math.nan,
-        "rms_after": math.nan,
-        "max_after": math.nan,
-        "peak_torque": math.nan,
-        "saturation_time": math.nan,
-        "chattering": math.nan,
-        "energy": math.nan,
-    }
+    row.update(feasible=True, why="", **METRICS)
+    judging, window = spec.judging()
     try:
         scenario = spec.scenario()
-        res = scenario.run(progress=False)
         robot = scenario.robot
-        onset = spec.onset if spec.onset is not None else 0.0
-        end = float(res.t[-1])
-        worst = max(
-            res.settling_time(
-                j,
-                start=onset,
-                position_band=spec.position_band,
-                speed_band=spec.speed_band,
-                min_hold=spec.min_hold,
+        faults = scenario.faults
+        feas = check_feasible(
+            scenario.plant or robot,
+            scenario.reference,
+            [f for f in faults if isinstance(f, ActuatorFault)],
+            spec.duration,
+            disturbance=scenario.disturbance,
+        )
+        row.update(feasible=feas.recoverable, why=feas.reason)
+        res = scenario.run(progress=False)
+        fault = None
+        if spec.fault_kind is not None:
+            fault = (
+                robot.joint_index(spec.fault_joint),
+                spec.fault_kind,
+                math.nan if spec.factor is None else float(spec.factor),
             )
-            for j in range(robot.nv)
-        )
-        before = (max(0.0, onset - 5.0), onset) if onset > 0 else (0.0, 0.0)
-        lim = robot.effort_limit
-        saturated = np.any(np.abs(res.tau_cmd) >= lim * (1 - 1e-9), axis=1)
-        metrics.update(
-            recovered=bool(math.isfinite(worst)),
-            fault_tolerance_time=float(worst),
-            rms_before=float(res.rms_error(*before).max()),
-            max_before=float(res.max_error(*before).max()),
-            rms_after=float(res.rms_error(onset, end).max()),
-            max_after=float(res.max_error(onset, end).max()),
-            peak_torque=float(np.abs(res.tau_cmd).max()),
-            saturation_time=float(saturated.sum() * spec.dt),
-            chattering=float(res.chattering_index(onset, end).max()),
-            energy=float(res.control_energy().sum()),
-        )
-        metrics.update(_estimate_columns(spec, res, robot))
+        row.update(judge(res, window, onset=spec.onset, fault=fault, judging=judging))
         if spec.keep_series and series_dir is not None:
             write_series(
                 Path(series_dir) / f"{spec.id}.npz",
@@ -103,40 +88,13 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
                 tau_applied=res.tau_applied,
             )
     except DivergenceError as exc:
-        metrics.update(status="diverged", error=str(exc))
+        row.update(failure("diverged", str(exc), judging))
     except Interrupted:  # a signal stops the campaign; the interrupted run has no row
         raise
     except Exception as exc:  # a failed scenario is a row, not a crash
-        metrics.update(status="failed", error=f"{type(exc).__name__}: {exc}")
-    row.update(metrics)
+        row.update(failure("failed", f"{type(exc).__name__}: {exc}", judging))
     row["wall_time"] = time.perf_counter() - t0
     return row
-
-
-def _estimate_columns(spec: ScenarioSpec, res, robot) -> dict[str, float]:
-    """The adaptive fault estimate at the end beside the truth it estimates, 1 / e.
-
-    For the per-joint law, xi_hat of the faulted joint (it estimates 1 / e_i); for
-    the paper's scalar law, its single xi_hat (an estimate of 1 / (1 - ||I - E||)).
-    NaN where the controller has no xi_hat or the fault is not a loss of effectiveness.
-    """
-    xi = res.controller_states.get("xi_hat")
-    out = {"xi_hat_end": math.nan, "xi_true": math.nan, "xi_error": math.nan}
-    if xi is None:
-        return out
-    last = np.asarray(xi[-1])
-    if last.ndim == 0:
-        out["xi_hat_end"] = float(last)
-    elif spec.fault_joint is not None:
-        out["xi_hat_end"] = float(last[robot.joint_index(spec.fault_joint)])
-    else:
-        out["xi_hat_end"] = float(last.max())
-    if spec.fault_kind == "loss_of_effectiveness" and spec.factor:
-        out["xi_true"] = 1.0 / float(spec.factor)
-    elif spec.fault_kind is None:
-        out["xi_true"] = 1.0
-    out["xi_error"] = out["xi_hat_end"] - out["xi_true"]
-    return out
 
 
 def _run_one(args: tuple[ScenarioSpec, str | None]) -> dict[str, Any]:

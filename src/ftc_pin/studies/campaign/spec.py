@@ -47,28 +47,25 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
 from ...control.registry import build_controller
-from ...disturbances import SinusoidalVelocityDisturbance
 from ...exceptions import CampaignError, FtcPinError
 from ...faults.spec import make_fault
-from ...plant.model import payload_at
-from ...plant.presets import PlantPreset, franka_like, from_urdf
-from ...references import MinimumJerkPath, Reference, Sinusoid
-from ...robot.loading import load_robot
-from ...robot.model import Robot
 from ...sim.loop import check_loop
 from ...sim.scenario import Scenario
-from ..panda import PANDA_WAYPOINTS
+from ..controllers import assemble
+from ..rows import Judging, Window, window_of
+from .build import plant_label as _plant_label
+from .build import reference as _reference
+from .build import rig as _rig
+from .build import robot as _robot
 from .estimate import ROW_BYTES, STEP_US, STEP_US_PER_DOF, CampaignEstimate
 from .validate import MIN_STEPS, check_together, check_values, plan_size
 from .values import (
     MAX_SCENARIOS,
-    PLANT_PRESETS,
     REFERENCE_KINDS,
 )
 
@@ -97,11 +94,19 @@ class RobotSpec:
             "frequency": .., "offset": ..}`` or ``{"kind": "panda_path", "segment": 2.5}``.
         start_on_reference: start at the reference's initial state (else at rest at 0).
         plant: the true plant, ``{}`` for the ideal loop, else a table with
-            ``preset`` (``"ideal"``, ``"franka_like"`` or ``"from_urdf"``),
-            ``payload`` (``{link, mass, com}``, unmodelled by the controller)
-            and ``seed`` (of the sensor noise; refused with the ideal preset,
-            which has none). ``preset = "ideal"`` is dropped, so it and ``{}``
-            are the same plant and the same scenario ids.
+            ``preset`` (one of :data:`~ftc_pin.studies.rigs.RIG_PRESETS`: ``"ideal"``,
+            ``"franka_like"``, ``"from_urdf"``, or the benchmark's robot-faithful
+            ``"faithful"`` and ``"faithful_limited"``, built by the one plant
+            builder :func:`~ftc_pin.studies.rigs.build_rig`),
+            ``payload`` (``{link, mass, com}``, unmodelled by the controller),
+            ``spread`` (the seed of the true link parameters' spread, as the
+            benchmark's), ``friction`` (``"panda"``: the identified Panda
+            friction that no model has; ``"none"``; by default ``"panda"`` on
+            the faithful presets of the Panda, else ``"none"``) and ``seed`` (of
+            the sensor noise; refused with the ideal preset, which has none).
+            ``preset = "ideal"`` is dropped, so it and ``{}`` are the same plant
+            and the same scenario ids.
+        engine: ``"pinocchio"`` or ``"mujoco"`` (``pip install 'ftc_pin[mujoco]'``).
     """
 
     source: str
@@ -110,6 +115,7 @@ class RobotSpec:
     reference: Mapping[str, Any] = field(default_factory=lambda: {"kind": "paper"})
     start_on_reference: bool = False
     plant: Mapping[str, Any] = field(default_factory=dict)
+    engine: str = "pinocchio"
 
     def __post_init__(self) -> None:
         # ``preset = "ideal"`` is the default: the same plant, hence the same scenario id
@@ -125,15 +131,26 @@ class ControllerSpec:
 
     Attributes:
         name: the label in the table.
-        kind: ``adaptive_dsmc``, ``fixed_dsmc``, ``computed_torque`` or ``sliding_mode``.
-        gains: a preset name of the kind's gains class or a mapping of gain values.
+        kind: a key of :data:`~ftc_pin.control.registry.CONTROLLER_KINDS`.
+        gains: a preset name of the kind's gains class, ``"for_robot"`` (the
+            kind's design from the robot's model, its scales in ``options``;
+            on a faithful plant it is given the loop's latency, as the
+            benchmark's families are) or a mapping of gain values.
         options: keyword options of the controller (``law``, ``boundary_layer``, ...).
+        observer: the momentum observer's bandwidth K_O [1/s], fed forward (the
+            active variant, :class:`~ftc_pin.active.ObserverCompensated`, with the
+            plant's drive as its nominal model); None: none.
+        command_rate: the largest rate of the whole command [N m/s]
+            (:class:`~ftc_pin.control.rate.RateLimited`; the benchmark's families
+            use 800); None: unbounded.
     """
 
     name: str
     kind: str
     gains: str | Mapping[str, Any]
     options: Mapping[str, Any] = field(default_factory=dict)
+    observer: float | None = None
+    command_rate: float | None = None
 
 
 @dataclass(frozen=True)
@@ -180,25 +197,31 @@ class ScenarioSpec:
     position_band: float
     speed_band: float
     min_hold: float = 1.0
+    healthy_from: float = 0.5
     keep_series: bool = False
 
     def scenario(self) -> Scenario:
         """The :class:`~ftc_pin.Scenario` this spec describes (robots are cached per process)."""
         r = self.robot
         robot = _robot(r.source, r.gravity, tuple(r.locked_joints))
+        rig = _rig(r, robot, self.dt, self.disturbance)
         c = self.controller
-        ctrl = build_controller(c.kind, robot, self.dt, c.gains, c.options)
+        options = dict(c.options)
+        if c.gains == "for_robot" and rig.latency and "latency" not in options:
+            options["latency"] = rig.latency
+        ctrl = assemble(
+            build_controller(c.kind, robot, self.dt, c.gains, options),
+            observer=c.observer,
+            drive=rig.actuators,
+            command_rate=c.command_rate,
+        )
         ref = _reference(r, robot)
         faults = ()
         if self.fault_kind is not None:
             faults = (make_fault(self.fault_kind, self.fault_joint, self.factor, self.onset),)
-        dist = None
-        if self.disturbance is not None:
-            dist = SinusoidalVelocityDisturbance(float(self.disturbance.get("amplitude", 0.2)))
         q0 = v0 = None
         if r.start_on_reference:
             q0, v0, _ = ref.evaluate(0.0)
-        true_arm, preset = _plant(r, robot, self.dt)
         return Scenario(
             robot=robot,
             controller=ctrl,
@@ -206,13 +229,25 @@ class ScenarioSpec:
             duration=self.duration,
             dt=self.dt,
             faults=faults,
-            disturbance=dist,
+            disturbance=rig.disturbance,
             q0=q0,
             v0=v0,
-            plant=true_arm,
-            actuators=None if preset is None else preset.actuators,
-            sensors=None if preset is None else preset.sensors,
+            plant=None if rig.plant is robot else rig.plant,
+            actuators=rig.actuators,
+            sensors=rig.sensors,
+            engine=r.engine,
+            safety=rig.safety,
+            robot_gravity=rig.robot_gravity,
             name=f"{c.name} on {r.source}, {self.fault_kind or 'healthy'}",
+        )
+
+    def judging(self) -> tuple[Judging, Window]:
+        """The rules and the window this run is judged by (:mod:`ftc_pin.studies.rows`)."""
+        r = self.robot
+        ref = _reference(r, _robot(r.source, r.gravity, tuple(r.locked_joints)))
+        return (
+            Judging(self.position_band, self.speed_band, self.min_hold),
+            window_of(ref, self.duration, self.healthy_from),
         )
 
     @property
@@ -273,6 +308,7 @@ class Campaign:
     position_band: float = 0.02
     speed_band: float = 0.1
     min_hold: float = 1.0
+    healthy_from: float = 0.5
 
     def __post_init__(self) -> None:
         try:
@@ -325,8 +361,16 @@ class Campaign:
                 ref = _reference(r, robot)
             except FtcPinError as exc:
                 raise CampaignError(f"{where}: robot {r.source!r} reference: {exc}") from None
+            if r.engine == "mujoco":
+                try:
+                    import mujoco  # noqa: F401
+                except ImportError:
+                    raise CampaignError(
+                        f'{where}: robot {r.source!r} has engine = "mujoco", which is not '
+                        "installed; pip install 'ftc_pin[mujoco]'"
+                    ) from None
             try:
-                _plant(r, robot, self.dt)
+                _rig(r, robot, self.dt, self.disturbance)
             except FtcPinError as exc:
                 raise CampaignError(f"{where}: robot {r.source!r} plant: {exc}") from None
             if ref.n != robot.nv:
@@ -360,6 +404,7 @@ class Campaign:
                         self.position_band,
                         self.speed_band,
                         self.min_hold,
+                        self.healthy_from,
                     ).scenario()
                     check_loop(s.robot, s.controller, s.reference, s.dt, s.duration)
                 except FtcPinError as exc:
@@ -430,63 +475,8 @@ class Campaign:
                             position_band=self.position_band,
                             speed_band=self.speed_band,
                             min_hold=self.min_hold,
+                            healthy_from=self.healthy_from,
                             keep_series=keep_series,
                         )
                     )
         return out
-
-
-@lru_cache(maxsize=8)
-def _robot(source: str, gravity: float | None, locked: tuple[str, ...]) -> Robot:
-    return load_robot(source, locked_joints=locked, gravity=gravity)
-
-
-def _plant_label(spec: RobotSpec) -> str:
-    p = dict(spec.plant)
-    label = str(p.get("preset", "ideal"))
-    if "payload" in p:
-        pl = dict(p["payload"])
-        label += f" + {pl.get('mass')} kg payload"
-    return label
-
-
-def _plant(spec: RobotSpec, robot: Robot, dt: float) -> tuple[Robot | None, PlantPreset | None]:
-    """The true arm (None: the model) and the actuator/sensor preset (None: ideal)."""
-    p = dict(spec.plant)
-    if not p:
-        return None, None
-    unknown = sorted(set(p) - {"preset", "payload", "seed"})
-    if unknown:
-        raise CampaignError(f"robot {spec.source!r}: unknown plant key {unknown[0]!r}")
-    name = p.get("preset", "ideal")
-    seed = int(p.get("seed", 0))
-    if name == "ideal":
-        preset = None
-    elif name == "franka_like":
-        preset = franka_like(seed)
-    elif name == "from_urdf":
-        preset = from_urdf(robot, dt, seed=seed)
-    else:
-        raise CampaignError(
-            f"robot {spec.source!r}: plant.preset = {name!r}; expected one of "
-            f"{', '.join(PLANT_PRESETS)}"
-        )
-    if preset is not None and abs(preset.dt - dt) > 1e-12 * dt:
-        raise CampaignError(f"robot {spec.source!r}: preset {name} runs at {preset.dt} s, not {dt}")
-    true_arm = None
-    if "payload" in p:
-        pl = dict(p["payload"])
-        true_arm = payload_at(
-            robot, str(pl["link"]), float(pl["mass"]), com=tuple(pl.get("com", (0.0, 0.0, 0.0)))
-        )
-    return true_arm, preset
-
-
-def _reference(spec: RobotSpec, robot: Robot) -> Reference:
-    ref = dict(spec.reference)
-    kind = ref.pop("kind")
-    if kind == "paper":
-        return Sinusoid.paper()
-    if kind == "sinusoid":
-        return Sinusoid(n=robot.nv, **ref)
-    return MinimumJerkPath(PANDA_WAYPOINTS, ref.get("segment", 2.5))

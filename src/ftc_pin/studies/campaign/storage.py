@@ -30,6 +30,7 @@ import numpy as np
 
 from ...exceptions import CampaignError, FtcPinError
 from ..provenance import PROVENANCE_KEYS, digest, seal, why_not_current
+from ..rows import METRICS
 
 __all__ = [
     "PLAN_FILE",
@@ -61,20 +62,11 @@ ROW_COLUMNS = (
     "onset",
     "duration",
     "dt",
-    "status",
-    "error",
-    "recovered",
-    "fault_tolerance_time",
-    "rms_before",
-    "max_before",
-    "rms_after",
-    "max_after",
-    "peak_torque",
-    "saturation_time",
-    "chattering",
-    "energy",
+    "feasible",
+    "why",
+    *METRICS,
 )
-STATUSES = ("ok", "diverged", "failed")
+STATUSES = ("ok", "aborted", "diverged", "failed")
 #: the plan of a campaign folder
 PLAN_FILE = "campaign.json"
 
@@ -275,8 +267,7 @@ def write_table(out: str | Path, rows: list[dict[str, Any]]):
     pd = pandas()
     out = Path(out)
     # wall times stay in the row files: the committed table is the same on every rerun
-    extra = [c for c in ("xi_hat_end", "xi_true", "xi_error") if any(c in r for r in rows)]
-    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS) + extra)
+    df = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     if len(df):
         df = df.sort_values(
             ["robot", "plant", "controller", "fault_joint", "factor", "onset", "scenario"]

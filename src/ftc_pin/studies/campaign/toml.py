@@ -26,6 +26,7 @@ from ...exceptions import CampaignError
 from .spec import Campaign, ControllerSpec, FaultSet, RobotSpec
 from .validate import min_hold_error
 from .values import (
+    ENGINES,
     MAX_SCENARIOS,
     bad,
     boolean,
@@ -99,7 +100,16 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
     head = table(
         data.get("campaign", {}),
         "campaign",
-        ("name", "duration", "dt", "seed", "position_band", "speed_band", "min_hold"),
+        (
+            "name",
+            "duration",
+            "dt",
+            "seed",
+            "position_band",
+            "speed_band",
+            "min_hold",
+            "healthy_from",
+        ),
     )
     robots = []
     for i, r in enumerate(tables(need(data, "robots", "", "[[robots]] tables"), "robots")):
@@ -107,7 +117,15 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
         table(
             r,
             where,
-            ("source", "gravity", "locked_joints", "reference", "start_on_reference", "plant"),
+            (
+                "source",
+                "gravity",
+                "locked_joints",
+                "reference",
+                "start_on_reference",
+                "plant",
+                "engine",
+            ),
         )
         gravity = r.get("gravity")
         robots.append(
@@ -122,6 +140,7 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
                     r.get("start_on_reference", False), f"{where}.start_on_reference"
                 ),
                 plant=dict(table(r.get("plant", {}), f"{where}.plant")),
+                engine=text(r.get("engine", "pinocchio"), f"{where}.engine", ENGINES),
             )
         )
     controllers = []
@@ -129,7 +148,7 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
         tables(need(data, "controllers", "", "[[controllers]] tables"), "controllers")
     ):
         where = f"controllers[{i}]"
-        table(c, where, ("name", "kind", "gains", "options"))
+        table(c, where, ("name", "kind", "gains", "options", "observer", "command_rate"))
         gains = c.get("gains", "default")
         if not isinstance(gains, (str, Mapping)):
             raise bad(f"{where}.gains", gains, "a preset name or a table of gain values")
@@ -139,6 +158,8 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
                 kind=text(need(c, "kind", where, "a controller kind"), f"{where}.kind"),
                 gains=gains if isinstance(gains, str) else dict(gains),
                 options=dict(table(c.get("options", {}), f"{where}.options")),
+                observer=_optional(c, "observer", where, "1/s"),
+                command_rate=_optional(c, "command_rate", where, "N m/s"),
             )
         )
     fd = table(
@@ -187,4 +208,14 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
         position_band=number(head.get("position_band", 0.02), "campaign.position_band"),
         speed_band=number(head.get("speed_band", 0.1), "campaign.speed_band"),
         min_hold=number(head.get("min_hold", 1.0), "campaign.min_hold"),
+        healthy_from=number(
+            head.get("healthy_from", 0.5), "campaign.healthy_from", minimum=0.0, unit="s"
+        ),
     )
+
+
+def _optional(c: Mapping[str, Any], key: str, where: str, unit: str) -> float | None:
+    """``c[key]`` as a number > 0, or None when it is not given."""
+    if key not in c:
+        return None
+    return number(c[key], f"{where}.{key}", above=0.0, unit=unit)

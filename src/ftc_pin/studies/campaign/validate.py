@@ -16,6 +16,7 @@ from ...control.registry import CONTROLLER_KINDS, build_gains, check_options
 from ...exceptions import CampaignError, FtcPinError
 from ...faults.spec import FAULT_KINDS, make_fault
 from .values import (
+    ENGINES,
     MAX_SCENARIOS,
     REFERENCE_KINDS,
     boolean,
@@ -86,6 +87,7 @@ def check_values(c: Any) -> None:
         reference_table(r.reference, f"{key}.reference")
         boolean(r.start_on_reference, f"{key}.start_on_reference")
         plant_table(r.plant, f"{key}.plant")
+        text(r.engine, f"{key}.engine", ENGINES)
     for key in ("duration", "dt", "position_band", "speed_band"):
         value = getattr(c, key)
         if not (
@@ -96,6 +98,7 @@ def check_values(c: Any) -> None:
         ):
             raise CampaignError(f"campaign.{key} = {value!r}; expected a number > 0")
     number(c.min_hold, "campaign.min_hold", minimum=0.0, unit="s")
+    number(c.healthy_from, "campaign.healthy_from", minimum=0.0, unit="s")
     whole(c.seed, "campaign.seed")
     if c.disturbance is not None:
         disturbance_table(c.disturbance, "disturbance")
@@ -106,7 +109,11 @@ def check_values(c: Any) -> None:
     pair(f.random_factor, "faults.random.factor")
     pair(f.random_onset, "faults.random.onset")
     boolean(f.healthy, "faults.healthy")
-    for ctrl in c.controllers:
+    for i, ctrl in enumerate(c.controllers):
+        for key in ("observer", "command_rate"):
+            value = getattr(ctrl, key)
+            if value is not None:
+                number(value, f"controllers[{i}].{key}", above=0.0)
         try:
             if ctrl.gains != "for_robot":
                 build_gains(ctrl.kind, ctrl.gains)
@@ -128,6 +135,11 @@ def check_together(c: Any) -> None:
         )
     if c.min_hold != MIN_HOLD and not c.min_hold < T:
         raise min_hold_error(c.min_hold, c.duration)
+    if not c.healthy_from < T:
+        raise CampaignError(
+            f"campaign.healthy_from = {c.healthy_from!r} with campaign.duration = "
+            f"{c.duration!r}; expected a time before the end of the run"
+        )
     span = f"[0, duration = {c.duration!r}) s"
     for k, t in enumerate(f.onsets):
         if not (math.isfinite(t) and 0.0 <= t < T):

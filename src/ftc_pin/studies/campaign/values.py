@@ -13,9 +13,12 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from ...exceptions import CampaignError
+from ..rigs import RIG_PRESETS
 
 __all__ = [
     "MAX_SCENARIOS",
+    "ENGINES",
+    "FRICTIONS",
     "PLANT_PRESETS",
     "REFERENCE_KEYS",
     "REFERENCE_KINDS",
@@ -39,8 +42,12 @@ __all__ = [
 #: references a campaign's robot may track
 REFERENCE_KINDS = ("paper", "sinusoid", "panda_path")
 
-#: the true plants a campaign's robot may have
-PLANT_PRESETS = ("ideal", "franka_like", "from_urdf")
+#: the true plants a campaign's robot may have (the one plant builder's, :mod:`..rigs`)
+PLANT_PRESETS = RIG_PRESETS
+#: the joint frictions a plant may add that no controller's model has
+FRICTIONS = ("none", "panda")
+#: the plant engines a campaign's robot may run on
+ENGINES = ("pinocchio", "mujoco")
 
 #: the largest plan a campaign accepts: robots x controllers x faults scenarios (and the
 #: largest ``faults.random.count``, checked before anything is drawn); split larger plans
@@ -245,9 +252,14 @@ def reference_table(value: Any, key: str) -> Mapping[str, Any]:
 
 def plant_table(value: Any, key: str) -> Mapping[str, Any]:
     """A robot's ``plant``: ``preset``, ``seed`` (a whole number >= 0, of the sensor noise;
-    refused with the ideal preset, which has none) and ``payload`` (``link``, ``mass`` > 0
-    [kg], ``com`` [x, y, z] [m]). Returned unchanged."""
-    p = table(value, key, ("preset", "payload", "seed"))
+    refused with the ideal preset, which has none), ``payload`` (``link``, ``mass`` > 0
+    [kg], ``com`` [x, y, z] [m]), ``spread`` (a whole number >= 0: the seed of the true
+    link parameters' spread) and ``friction`` (one of :data:`FRICTIONS`). Returned unchanged."""
+    p = table(value, key, ("preset", "payload", "seed", "spread", "friction"))
+    if "spread" in p:
+        whole(p["spread"], f"{key}.spread")
+    if "friction" in p:
+        text(p["friction"], f"{key}.friction", FRICTIONS)
     if "preset" in p:
         text(p["preset"], f"{key}.preset", PLANT_PRESETS)
     if "seed" in p:
@@ -257,7 +269,8 @@ def plant_table(value: Any, key: str) -> Mapping[str, Any]:
                 f"{key}.seed",
                 p["seed"],
                 'no seed with the ideal plant (preset omitted or "ideal"): it has no sensor '
-                'noise to seed; remove it, or choose preset = "franka_like" or "from_urdf"',
+                "noise to seed; remove it, or choose another preset: "
+                + ", ".join(x for x in PLANT_PRESETS if x != "ideal"),
             )
     if "payload" in p:
         where = f"{key}.payload"

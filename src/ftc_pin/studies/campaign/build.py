@@ -1,0 +1,93 @@
+"""From a campaign's plain data to the objects of a run: the robot, its plant, its reference.
+
+The plant is made by the one plant builder of every study
+(:func:`ftc_pin.studies.rigs.build_rig`), so a campaign's ``faithful`` plant
+is the benchmark's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from functools import lru_cache
+from typing import Any
+
+from ...disturbances import SigmoidFriction, SinusoidalVelocityDisturbance
+from ...exceptions import CampaignError, GainError
+from ...plant.change import Payload
+from ...references import MinimumJerkPath, Reference, Sinusoid
+from ...robot.loading import load_robot
+from ...robot.model import Robot
+from ..panda import PANDA_WAYPOINTS
+from ..rigs import Rig, build_rig, true_arm
+from .values import PLANT_PRESETS
+
+__all__ = ["plant_label", "reference", "rig", "robot"]
+
+
+@lru_cache(maxsize=8)
+def robot(source: str, gravity: float | None, locked: tuple[str, ...]) -> Robot:
+    """The robot ``source`` (a name or a URDF path), cached per process."""
+    return load_robot(source, locked_joints=locked, gravity=gravity)
+
+
+def plant_label(spec: Any) -> str:
+    """The ``plant`` column of a :class:`~ftc_pin.studies.campaign.spec.RobotSpec`'s rows:
+    the preset, the payload's mass and an engine other than Pinocchio
+    (``faithful + 1.5 kg payload, MuJoCo``)."""
+    p = dict(spec.plant)
+    label = str(p.get("preset", "ideal"))
+    if "payload" in p:
+        pl = dict(p["payload"])
+        label += f" + {pl.get('mass')} kg payload"
+    if getattr(spec, "engine", "pinocchio") != "pinocchio":
+        label += ", MuJoCo" if spec.engine == "mujoco" else f", {spec.engine}"
+    return label
+
+
+def rig(spec: Any, arm: Robot, dt: float, disturbance: Mapping[str, Any] | None) -> Rig:
+    """The plant of a robot's runs, by the one plant builder (:func:`..rigs.build_rig`)."""
+    p = dict(spec.plant)
+    unknown = sorted(set(p) - {"preset", "payload", "seed", "spread", "friction"})
+    if unknown:
+        raise CampaignError(f"robot {spec.source!r}: unknown plant key {unknown[0]!r}")
+    name = str(p.get("preset", "ideal"))
+    if name not in PLANT_PRESETS:
+        raise CampaignError(
+            f"robot {spec.source!r}: plant.preset = {name!r}; expected one of "
+            f"{', '.join(PLANT_PRESETS)}"
+        )
+    dist = None
+    if disturbance is not None:
+        dist = SinusoidalVelocityDisturbance(float(disturbance.get("amplitude", 0.2)))
+    payload = None
+    if "payload" in p:
+        pl = dict(p["payload"])
+        com = tuple(float(x) for x in pl.get("com", (0.0, 0.0, 0.0)))
+        payload = Payload(str(pl["link"]), float(pl["mass"]), com)
+    spread = int(p["spread"]) if "spread" in p else None
+    faithful = name.startswith("faithful")
+    default = "panda" if faithful and spec.source == "panda" else "none"
+    friction = SigmoidFriction.panda() if p.get("friction", default) == "panda" else None
+    try:
+        return build_rig(
+            arm,
+            name,
+            dt,
+            disturbance=dist,
+            arm=true_arm(arm, payload, spread),
+            friction=friction,
+            seed=int(p.get("seed", 0)),
+        )
+    except GainError as exc:
+        raise CampaignError(f"robot {spec.source!r}: plant.preset = {name!r}: {exc}") from None
+
+
+def reference(spec: Any, arm: Robot) -> Reference:
+    """The reference a :class:`~ftc_pin.studies.campaign.spec.RobotSpec`'s robot tracks."""
+    ref = dict(spec.reference)
+    kind = ref.pop("kind")
+    if kind == "paper":
+        return Sinusoid.paper()
+    if kind == "sinusoid":
+        return Sinusoid(n=arm.nv, **ref)
+    return MinimumJerkPath(PANDA_WAYPOINTS, ref.get("segment", 2.5))
