@@ -242,3 +242,23 @@ def test_a_benchmark_row_has_the_one_schema():
         "duration",
         "dt",
     }
+
+
+def test_a_fault_too_late_to_recover_while_moving_is_refused_before_any_run():
+    """The path's last waypoint is at 6 s and min_hold is 0.5 s: an onset at 5.8 s cannot."""
+    d = _panda_campaign({}, [PID], joints=["panda_joint2"], factors=[0.5], onsets=[5.8])
+    d["campaign"]["min_hold"] = 0.5
+    with pytest.raises(CampaignError, match=r"onset at 5.8 s; its reference moves until 6 s"):
+        campaign_from_dict(d).check()
+    d["faults"]["onsets"] = [5.5]
+    campaign_from_dict(d).check()
+    d["faults"] = {"healthy": True}
+    d["campaign"]["healthy_from"] = 5.9
+    with pytest.raises(CampaignError, match=r"healthy_from = 5.9.*at most 5.5 s"):
+        campaign_from_dict(d).check()
+    # with the default min_hold (a short trial plan) it is a warning, and the plan runs
+    del d["campaign"]["min_hold"]
+    d["campaign"]["healthy_from"] = 0.5
+    d["faults"] = {"joints": ["panda_joint2"], "factors": [0.5], "onsets": [5.5]}
+    with pytest.warns(UserWarning, match=r"onset at 5.5 s.*run as given"):
+        campaign_from_dict(d).check()

@@ -63,7 +63,7 @@ from .build import reference as _reference
 from .build import rig as _rig
 from .build import robot as _robot
 from .estimate import ROW_BYTES, STEP_US, STEP_US_PER_DOF, CampaignEstimate
-from .validate import MIN_STEPS, check_together, check_values, plan_size
+from .validate import MIN_STEPS, check_together, check_values, check_window, plan_size
 from .values import (
     MAX_SCENARIOS,
     REFERENCE_KINDS,
@@ -377,6 +377,7 @@ class Campaign:
                 raise CampaignError(
                     f"{where}: robot {r.source!r} has {robot.nv} joints; its reference has {ref.n}"
                 )
+            check_window(self, where, r, ref)
             for c in self.controllers:
                 try:
                     build_controller(c.kind, robot, self.dt, c.gains, c.options)

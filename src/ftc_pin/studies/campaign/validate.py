@@ -9,12 +9,15 @@ campaign's fields only; they do not build robots (``Campaign.check`` does).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 from ...control.registry import CONTROLLER_KINDS, build_gains, check_options
 from ...exceptions import CampaignError, FtcPinError
 from ...faults.spec import FAULT_KINDS, make_fault
+from ...references import Reference
+from ..rows import window_of
 from .values import (
     ENGINES,
     MAX_SCENARIOS,
@@ -32,7 +35,15 @@ from .values import (
     whole,
 )
 
-__all__ = ["MIN_HOLD", "MIN_STEPS", "check_together", "check_values", "min_hold_error", "plan_size"]
+__all__ = [
+    "MIN_HOLD",
+    "MIN_STEPS",
+    "check_together",
+    "check_values",
+    "check_window",
+    "min_hold_error",
+    "plan_size",
+]
 
 #: the fewest control periods a run may have: ``duration / dt >= MIN_STEPS``
 MIN_STEPS = 10
@@ -198,6 +209,38 @@ def check_together(c: Any) -> None:
             "the plan has no scenario; expected faults.joints, factors and onsets, "
             "faults.random.count > 0 or faults.healthy = true"
         )
+
+
+def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
+    """A fault (or a healthy start) of robot ``r`` too late to be judged recovered while
+    ``ref`` still moves (:func:`~ftc_pin.studies.rows.window_of`): refused when the plan
+    gives ``min_hold``; with the default one (as for a short trial plan), a warning."""
+    w = window_of(ref, c.duration, c.healthy_from)
+    last = w.move_until - c.min_hold
+    moving = f"its reference moves until {w.move_until:g} s"
+    hold = f"a run must be back in the bands {c.min_hold:g} s (min_hold) before that"
+    problem = None
+    if c.faults.healthy and not c.healthy_from <= last:
+        problem = (
+            f"{where}: robot {r.source!r}: campaign.healthy_from = {c.healthy_from!r}; "
+            f"{moving} and {hold}, so no healthy run can be recovered; expected at "
+            f"most {last:g} s"
+        )
+    onsets = list(c.faults.onsets)
+    if c.faults.random_count:
+        onsets.append(round(c.faults.random_onset[1], 6))
+    late = [t for t in onsets if not t <= last]
+    if late and problem is None:
+        problem = (
+            f"{where}: robot {r.source!r}: a fault onset at {late[0]!r} s; {moving} and "
+            f"{hold}, so no such run can be recovered; expected onsets of at most "
+            f"{last:g} s (a longer path, or a later end of the motion)"
+        )
+    if problem is None:
+        return
+    if c.min_hold != MIN_HOLD:
+        raise CampaignError(problem)
+    warnings.warn(problem + " (with the default min_hold the plan is run as given)", stacklevel=3)
 
 
 def plan_size(c: Any) -> tuple[int, tuple[int, int, int]]:
