@@ -151,7 +151,7 @@ def test_campaign_fault_tolerance_figure_shows_the_runs_that_left_the_band(tmp_p
                 factor=0.5,
                 status="ok",
                 recovered=rec,
-                fault_tolerance_time=ft,
+                recover_time=ft,
             )
         )
     figures = []
@@ -165,7 +165,7 @@ def test_campaign_fault_tolerance_figure_shows_the_runs_that_left_the_band(tmp_p
     files = _plots(pd.DataFrame(rows), tmp_path)
     assert [p.name for p in files] == [
         "recovery_vs_factor_two_link_ideal.png",
-        "fault_tolerance_time_two_link_ideal.png",
+        "recovery_time_two_link_ideal.png",
     ]
     ax = figures[1].axes[0]
     assert ax.get_xscale() == "log"
@@ -200,7 +200,7 @@ def test_campaign_plots_keep_plants_apart_and_titles_inside(tmp_path, monkeypatc
                     factor=factor,
                     status="ok",
                     recovered=rec,
-                    fault_tolerance_time=0.5 if rec else float("nan"),
+                    recover_time=0.5 if rec else float("nan"),
                 )
             )
     figures = []
@@ -214,13 +214,13 @@ def test_campaign_plots_keep_plants_apart_and_titles_inside(tmp_path, monkeypatc
     files = _plots(pd.DataFrame(rows), tmp_path)
     assert [p.name for p in files] == [
         "recovery_vs_factor_two_link_from_urdf_0.43_kg_payload.png",
-        "fault_tolerance_time_two_link_from_urdf_0.43_kg_payload.png",
+        "recovery_time_two_link_from_urdf_0.43_kg_payload.png",
         "recovery_vs_factor_two_link_ideal.png",
-        "fault_tolerance_time_two_link_ideal.png",
+        "recovery_time_two_link_ideal.png",
     ]
     curves = {}
     for fig, p in zip(figures, files):
-        if p.name.startswith("recovery"):
+        if p.name.startswith("recovery_vs_factor"):
             (line,) = [ln for ln in fig.axes[0].get_lines() if len(ln.get_xdata())]
             curves[p.name] = list(line.get_ydata())
         from matplotlib.backends.backend_agg import FigureCanvasAgg

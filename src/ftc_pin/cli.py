@@ -124,15 +124,16 @@ _LONG_PLAN = 600.0
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    """``ftc-pin campaign``: the warnings about a folder's rows as one line each on stderr."""
+    """``ftc-pin campaign``: the warnings about a plan and a folder's rows, one line each."""
     import warnings
 
     from .studies.campaign.storage import RowWarning
+    from .studies.campaign.validate import PlanWarning
 
     shown = warnings.showwarning
 
     def one_line(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, RowWarning):
+        if issubclass(category, (RowWarning, PlanWarning)):
             print(f"ftc-pin: warning: {message}", file=sys.stderr, flush=True)
         else:
             shown(message, category, filename, lineno, file, line)

@@ -63,7 +63,14 @@ from .build import reference as _reference
 from .build import rig as _rig
 from .build import robot as _robot
 from .estimate import ROW_BYTES, STEP_US, STEP_US_PER_DOF, CampaignEstimate
-from .validate import MIN_STEPS, check_together, check_values, check_window, plan_size
+from .validate import (
+    HEALTHY_FROM,
+    MIN_STEPS,
+    check_together,
+    check_values,
+    check_window,
+    plan_size,
+)
 from .values import (
     MAX_SCENARIOS,
     REFERENCE_KINDS,
@@ -197,7 +204,7 @@ class ScenarioSpec:
     position_band: float
     speed_band: float
     min_hold: float = 1.0
-    healthy_from: float = 0.5
+    healthy_from: float = HEALTHY_FROM
     keep_series: bool = False
 
     def scenario(self) -> Scenario:
@@ -308,7 +315,7 @@ class Campaign:
     position_band: float = 0.02
     speed_band: float = 0.1
     min_hold: float = 1.0
-    healthy_from: float = 0.5
+    healthy_from: float = HEALTHY_FROM
 
     def __post_init__(self) -> None:
         try:

@@ -38,6 +38,7 @@ from .values import (
 __all__ = [
     "MIN_HOLD",
     "MIN_STEPS",
+    "PlanWarning",
     "check_together",
     "check_values",
     "check_window",
@@ -50,6 +51,8 @@ MIN_STEPS = 10
 
 #: the default ``campaign.min_hold`` [s]; a value given (in TOML: any) must be < duration
 MIN_HOLD = 1.0
+#: the default ``campaign.healthy_from`` [s]; a value given must be < duration
+HEALTHY_FROM = 0.5
 
 
 def min_hold_error(min_hold: float, duration: float) -> CampaignError:
@@ -146,7 +149,7 @@ def check_together(c: Any) -> None:
         )
     if c.min_hold != MIN_HOLD and not c.min_hold < T:
         raise min_hold_error(c.min_hold, c.duration)
-    if not c.healthy_from < T:
+    if c.healthy_from != HEALTHY_FROM and not c.healthy_from < T:
         raise CampaignError(
             f"campaign.healthy_from = {c.healthy_from!r} with campaign.duration = "
             f"{c.duration!r}; expected a time before the end of the run"
@@ -211,6 +214,10 @@ def check_together(c: Any) -> None:
         )
 
 
+class PlanWarning(UserWarning):
+    """A plan that runs as given but some of whose runs cannot be judged recovered."""
+
+
 def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
     """A fault (or a healthy start) of robot ``r`` too late to be judged recovered while
     ``ref`` still moves (:func:`~ftc_pin.studies.rows.window_of`): refused when the plan
@@ -240,7 +247,10 @@ def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
         return
     if c.min_hold != MIN_HOLD:
         raise CampaignError(problem)
-    warnings.warn(problem + " (with the default min_hold the plan is run as given)", stacklevel=3)
+    warnings.warn(
+        PlanWarning(problem + " (with the default min_hold the plan is run as given)"),
+        stacklevel=3,
+    )
 
 
 def plan_size(c: Any) -> tuple[int, tuple[int, int, int]]:
