@@ -248,7 +248,8 @@ def test_a_fault_too_late_to_recover_while_moving_is_refused_before_any_run():
     """The path's last waypoint is at 6 s and min_hold is 0.5 s: an onset at 5.8 s cannot."""
     d = _panda_campaign({}, [PID], joints=["panda_joint2"], factors=[0.5], onsets=[5.8])
     d["campaign"]["min_hold"] = 0.5
-    with pytest.raises(CampaignError, match=r"onset at 5.8 s; its reference moves until 6 s"):
+    late = r"faults.onsets\[0\] = 5.8 s; its reference moves until 6 s"
+    with pytest.raises(CampaignError, match=late):
         campaign_from_dict(d).check()
     d["faults"]["onsets"] = [5.5]
     campaign_from_dict(d).check()
@@ -260,5 +261,103 @@ def test_a_fault_too_late_to_recover_while_moving_is_refused_before_any_run():
     del d["campaign"]["min_hold"]
     d["campaign"]["healthy_from"] = 0.5
     d["faults"] = {"joints": ["panda_joint2"], "factors": [0.5], "onsets": [5.5]}
-    with pytest.warns(UserWarning, match=r"onset at 5.5 s.*run as given"):
+    with pytest.warns(UserWarning, match=r"faults.onsets\[0\] = 5.5 s.*run as given"):
         campaign_from_dict(d).check()
+
+
+@pytest.mark.parametrize("name", ["campaign_two_link", "campaign_panda", "campaign_faithful"])
+def test_every_example_campaign_is_a_valid_plan(name):
+    from pathlib import Path
+
+    from ftc_pin.studies.campaign.toml import load_campaign
+
+    root = Path(__file__).resolve().parents[1]
+    c = load_campaign(root / "examples" / f"{name}.toml")
+    c.check()  # every robot loads, every controller builds, every fault can be judged
+    assert c.scenarios()
+
+
+def _two_link(**campaign) -> dict:
+    return {
+        "campaign": {"name": "tl", "duration": 3.0, "dt": 1e-3, "min_hold": 0.5, **campaign},
+        "robots": [{"source": "two_link", "gravity": 9.8, "reference": {"kind": "paper"}}],
+        "controllers": [{"name": "CTC-PD", "kind": "computed_torque", "gains": "two_link"}],
+        "faults": {"joints": ["joint2"], "factors": [0.5], "onsets": [1.0]},
+    }
+
+
+def test_min_hold_zero_is_a_valid_judging_and_gives_rows():
+    c = campaign_from_dict(_two_link(min_hold=0.0))
+    row = run_scenario(c.scenarios()[0])
+    assert row["status"] == "ok", row["error"]
+    assert Judging(min_hold=0.0).min_hold == 0.0
+    with pytest.raises(Exception, match="min_hold"):
+        Judging(min_hold=-0.1)
+
+
+def test_the_panda_friction_is_refused_on_another_arm_naming_the_key():
+    d = _two_link()
+    d["robots"][0]["plant"] = {"preset": "franka_like", "friction": "panda"}
+    with pytest.raises(CampaignError, match=r"plant.friction = 'panda'.*7 joints; this arm has 2"):
+        campaign_from_dict(d).check()
+
+
+def test_the_plant_column_tells_plants_apart():
+    a = _panda_campaign({"preset": "faithful", "spread": 1000, "seed": 31}, [PID])
+    b = _panda_campaign({"preset": "faithful", "friction": "none"}, [PID])
+    la = campaign_from_dict(a).scenarios()[0].params()["plant"]
+    lb = campaign_from_dict(b).scenarios()[0].params()["plant"]
+    assert la == "faithful, spread 1000, Panda friction, seed 31"
+    assert lb == "faithful"
+
+
+def test_a_late_random_onset_range_is_named_in_the_error():
+    d = _two_link()
+    d["faults"] = {"joints": ["joint2"], "random": {"count": 3, "onset": [0.5, 2.8]}}
+    with pytest.raises(CampaignError, match=r"faults.random.onset = \[0.5, 2.8\] s.*some of"):
+        campaign_from_dict(d).check()
+    d["faults"]["random"]["onset"] = [0.5, 2.4]
+    campaign_from_dict(d).check()
+
+
+def test_the_cli_prints_a_plan_warning_as_one_line(tmp_path, capsys):
+    """With the default min_hold (1 s) a 1 s run cannot recover: one warning line."""
+    from ftc_pin.cli import main
+
+    plan = tmp_path / "p.toml"
+    plan.write_text(
+        '[campaign]\nname = "tl"\nduration = 1.0\ndt = 1e-3\n'
+        '[[robots]]\nsource = "two_link"\ngravity = 9.8\nreference = { kind = "paper" }\n'
+        '[[controllers]]\nname = "CTC-PD"\nkind = "computed_torque"\ngains = "two_link"\n'
+        '[faults]\njoints = ["joint2"]\nfactors = [0.5]\nonsets = [0.3]\n'
+    )
+    main(["campaign", str(plan), "--out", str(tmp_path / "o"), "--workers", "1"])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if "cannot be recovered" in ln]
+    assert len(lines) == 1 and lines[0].startswith("ftc-pin: warning: campaign 'tl'"), err
+    assert "UserWarning" not in err
+
+
+def test_the_report_counts_aborted_and_infeasible_runs_apart():
+    import pandas as pd
+
+    from ftc_pin.studies.campaign.report import summarize
+
+    base = dict(robot="r", plant="p", controller="c", fault_kind="loss_of_effectiveness")
+    rows = [
+        {**base, "feasible": True, "status": "ok", "recovered": True, "recover_time": 0.2},
+        {**base, "feasible": True, "status": "aborted", "recovered": False},
+        {**base, "feasible": False, "status": "ok", "recovered": False},
+        {**base, "fault_kind": "none", "feasible": True, "status": "ok", "recovered": True},
+    ]
+    for r in rows:
+        r.setdefault("recover_time", math.inf)
+        r.update(rms_motion=0.01 if r["status"] == "ok" else 1.0, peak_effort=0.5)
+        r.update(worst_motion=r["rms_motion"], xi_error=math.nan)
+    s = summarize(pd.DataFrame(rows)).iloc[0]
+    assert (s["faulted runs"], s["recoverable"], s["infeasible"]) == (3, 2, 1)
+    assert (s["recovered"], s["recovery rate"], s["aborted"]) == (1, 0.5, 1)
+    assert s["diverged or failed"] == 0 and s["healthy recovered"] == 1
+    # the aborted run counts in the median and the worst case, at the 1 rad bound
+    assert s["median RMS while moving [rad]"] == pytest.approx(0.505)
+    assert s["worst error while moving [rad]"] == 1.0

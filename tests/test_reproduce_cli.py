@@ -200,7 +200,7 @@ def test_campaign_plots_keep_plants_apart_and_titles_inside(tmp_path, monkeypatc
                     factor=factor,
                     status="ok",
                     recovered=rec,
-                    recover_time=0.5 if rec else float("nan"),
+                    recover_time=0.5 if rec else float("inf"),
                 )
             )
     figures = []

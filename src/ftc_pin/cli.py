@@ -131,10 +131,13 @@ def _campaign(args: argparse.Namespace) -> int:
     from .studies.campaign.validate import PlanWarning
 
     shown = warnings.showwarning
+    said: set[str] = set()  # the plan is checked before and by the run: each warning once
 
     def one_line(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, (RowWarning, PlanWarning)):
-            print(f"ftc-pin: warning: {message}", file=sys.stderr, flush=True)
+            if str(message) not in said:
+                said.add(str(message))
+                print(f"ftc-pin: warning: {message}", file=sys.stderr, flush=True)
         else:
             shown(message, category, filename, lineno, file, line)
 
@@ -182,10 +185,13 @@ def _campaign_command(args: argparse.Namespace) -> int:
         progress=None,
     )
     where = f"Dask cluster {args.scheduler}" if args.scheduler else "local process pool"
-    failed = int((result.table["status"] != "ok").sum()) if len(result.table) else 0
+    status = result.table["status"] if len(result.table) else None
+    failed = int(status.isin(["diverged", "failed"]).sum()) if status is not None else 0
+    aborted = int((status == "aborted").sum()) if status is not None else 0
     print(
         f"{len(result.computed)} scenarios computed, {len(result.reused)} reused from {out}, "
-        f"{failed} diverged or failed, on the {where} in {result.wall_time:.1f} s"
+        f"{aborted} aborted by the robot's rules, {failed} diverged or failed, on the "
+        f"{where} in {result.wall_time:.1f} s"
     )
     print(result.summary().to_string(index=False))
     print(

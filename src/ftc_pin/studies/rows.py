@@ -10,7 +10,9 @@ true plant state, never the measured one.
   runaway state, or a tracking error past :attr:`Judging.diverged` = 1 rad at
   any time, whatever the speed); ``failed`` (any other error, in ``error``).
   Only ``ok`` runs can recover; the others are failures, counted in every
-  median and worst case (their errors are set to :attr:`Judging.diverged`);
+  median and worst case (their ``rms_motion`` and ``worst_motion`` are set to
+  :attr:`Judging.diverged`; ``rms_before`` and ``worst_before`` stay NaN, and
+  a run that raised has NaN in the columns below it);
 - ``recovered``: from some time t_r on, every joint within
   |z| <= :attr:`Judging.position_band` *and* |z'| <= :attr:`Judging.speed_band`
   (the paper's 0.02 rad and 0.1 rad/s), until the reference stops moving
@@ -27,13 +29,14 @@ true plant state, never the measured one.
   :attr:`Window.rest_from` to the end; NaN for a reference that never rests);
 - ``filter_active``: the fraction of periods in which the robot's command
   low-pass moved a joint's command by more than :attr:`Judging.filter_active`
-  (1 %) of its effort limit; ``rate_limited``: the fraction of periods in which
-  the robot's rate limit bound (or, without ``limit_rate``, would have: the
+  (1 %) of its effort limit; ``rate_limited``: the fraction of the run's samples
+  in which the robot's rate limit bound (or, without ``limit_rate``, would have: the
   reflex); ``self_limited``: the fraction of periods in which the controller's
   own rate bound changed its command (:class:`~ftc_pin.control.rate.RateLimited`;
   0 without one);
-- ``saturated``: the fraction of periods in which the drive's saturation stage
-  held some joint at its effort limit (0 on an ideal drive, which has none);
+- ``saturated``: the fraction of the run's samples in which the drive's
+  saturation stage held some joint at its effort limit (0 on an ideal drive,
+  which has none; counted as ``rate_limited`` is);
   ``peak_effort``: the largest |tau_applied_i| / tau_max,i;
 - ``max_rate`` [N m/s]: the largest change of the wire torque per second;
   ``chattering`` [N m/s]; ``energy`` [N^2 m^2 s] (whole run, summed over joints);
@@ -65,11 +68,12 @@ __all__ = ["METRICS", "REST_AFTER", "Judging", "Window", "cost", "failure", "jud
 REST_AFTER = 0.25
 
 
-def _positive(name: str, value: float) -> None:
-    if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0.0):
-        raise GainError(name, value, "a finite number > 0")
-    if not math.isfinite(value):
-        raise GainError(name, value, "a finite number > 0")
+def _check(name: str, value: float, *, zero: bool = False) -> None:
+    what = "a finite number >= 0" if zero else "a finite number > 0"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise GainError(name, value, what)
+    if value < 0.0 or (value == 0.0 and not zero):
+        raise GainError(name, value, what)
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,8 @@ class Judging:
     Attributes:
         position_band: |z| of every joint must stay within it [rad].
         speed_band: |z'| of every joint must stay within it [rad/s].
-        min_hold: the bands must hold for at least this long before the motion ends [s].
+        min_hold: the bands must hold for at least this long before the motion ends [s]
+            (>= 0).
         diverged: a tracking error past this, at any time, is a diverged run [rad].
         filter_active: what the command low-pass must change, as a fraction of
             the effort limit, to count as active.
@@ -92,8 +97,9 @@ class Judging:
     filter_active: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("position_band", "speed_band", "min_hold", "diverged", "filter_active"):
-            _positive(name, getattr(self, name))
+        for name in ("position_band", "speed_band", "diverged", "filter_active"):
+            _check(name, getattr(self, name))
+        _check("min_hold", self.min_hold, zero=True)
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,10 @@ from ..panda import PANDA_WAYPOINTS
 from ..rigs import Rig, build_rig, true_arm
 from .values import PLANT_PRESETS
 
-__all__ = ["plant_label", "reference", "rig", "robot"]
+__all__ = ["PANDA_JOINTS", "friction_of", "plant_label", "reference", "rig", "robot"]
+
+#: the joints of the arm whose identified friction ``friction = "panda"`` adds
+PANDA_JOINTS = 7
 
 
 @lru_cache(maxsize=8)
@@ -30,15 +33,33 @@ def robot(source: str, gravity: float | None, locked: tuple[str, ...]) -> Robot:
     return load_robot(source, locked_joints=locked, gravity=gravity)
 
 
+def friction_of(spec: Any, arm: Robot | None = None) -> str:
+    """The joint friction a robot's plant adds: the ``friction`` given, else ``"panda"``
+    on the faithful presets of the robot named ``panda`` (all 7 joints), else ``"none"``."""
+    p = dict(spec.plant)
+    if "friction" in p:
+        return str(p["friction"])
+    faithful = str(p.get("preset", "ideal")).startswith("faithful")
+    whole = arm is None or arm.nv == PANDA_JOINTS
+    return "panda" if faithful and spec.source == "panda" and whole else "none"
+
+
 def plant_label(spec: Any) -> str:
     """The ``plant`` column of a :class:`~ftc_pin.studies.campaign.spec.RobotSpec`'s rows:
-    the preset, the payload's mass and an engine other than Pinocchio
-    (``faithful + 1.5 kg payload, MuJoCo``)."""
+    the preset, the payload's mass, the spread's seed, the Panda friction, the noise
+    seed and an engine other than Pinocchio
+    (``faithful + 1.5 kg payload, spread 1000, Panda friction, seed 31, MuJoCo``)."""
     p = dict(spec.plant)
     label = str(p.get("preset", "ideal"))
     if "payload" in p:
         pl = dict(p["payload"])
         label += f" + {pl.get('mass')} kg payload"
+    if "spread" in p:
+        label += f", spread {p['spread']}"
+    if friction_of(spec) == "panda":
+        label += ", Panda friction"
+    if "seed" in p:
+        label += f", seed {p['seed']}"
     if getattr(spec, "engine", "pinocchio") != "pinocchio":
         label += ", MuJoCo" if spec.engine == "mujoco" else f", {spec.engine}"
     return label
@@ -65,9 +86,13 @@ def rig(spec: Any, arm: Robot, dt: float, disturbance: Mapping[str, Any] | None)
         com = tuple(float(x) for x in pl.get("com", (0.0, 0.0, 0.0)))
         payload = Payload(str(pl["link"]), float(pl["mass"]), com)
     spread = int(p["spread"]) if "spread" in p else None
-    faithful = name.startswith("faithful")
-    default = "panda" if faithful and spec.source == "panda" else "none"
-    friction = SigmoidFriction.panda() if p.get("friction", default) == "panda" else None
+    kind = friction_of(spec, arm)
+    if kind == "panda" and arm.nv != PANDA_JOINTS:
+        raise CampaignError(
+            f"robot {spec.source!r}: plant.friction = 'panda' is the identified friction of "
+            f'the Panda\'s {PANDA_JOINTS} joints; this arm has {arm.nv}; expected "none"'
+        )
+    friction = SigmoidFriction.panda() if kind == "panda" else None
     try:
         return build_rig(
             arm,

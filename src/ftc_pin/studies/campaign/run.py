@@ -24,7 +24,7 @@ from ...analysis.feasibility import check_feasible
 from ...exceptions import DivergenceError
 from ...faults.actuator import ActuatorFault
 from ..provenance import digest
-from ..rows import METRICS, failure, judge
+from ..rows import METRICS, Judging, failure, judge
 from ..runner import Interrupted, run_all
 from .spec import Campaign, ScenarioSpec
 from .storage import Planned, load_rows, rows_dir, write_plan, write_row, write_series, write_table
@@ -55,8 +55,9 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
     row = spec.params()
     t0 = time.perf_counter()
     row.update(feasible=True, why="", **METRICS)
-    judging, window = spec.judging()
+    judging = Judging()
     try:
+        judging, window = spec.judging()
         scenario = spec.scenario()
         robot = scenario.robot
         faults = scenario.faults

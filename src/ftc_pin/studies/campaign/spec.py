@@ -16,7 +16,7 @@ The TOML form (see ``examples/campaign_two_link.toml``)::
     duration = 15.0
     dt = 1e-4
     seed = 0
-    min_hold = 1.0                  # recovered = in the bands for good, for >= 1 s
+    min_hold = 1.0                  # recovered = back in the bands >= 1 s before the motion ends
 
     [[robots]]
     source = "two_link"

@@ -59,8 +59,8 @@ def min_hold_error(min_hold: float, duration: float) -> CampaignError:
     """The error for a ``min_hold`` that no run of ``duration`` seconds can meet."""
     return CampaignError(
         f"campaign.min_hold = {min_hold!r} with campaign.duration = {duration!r}; expected "
-        "min_hold < duration (a run is recovered once it stays in the bands for the last "
-        "min_hold s, so no run could be)"
+        "min_hold < duration (a run is recovered once it is back in the bands at least "
+        "min_hold s before its reference stops moving, so no run could be)"
     )
 
 
@@ -220,8 +220,9 @@ class PlanWarning(UserWarning):
 
 def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
     """A fault (or a healthy start) of robot ``r`` too late to be judged recovered while
-    ``ref`` still moves (:func:`~ftc_pin.studies.rows.window_of`): refused when the plan
-    gives ``min_hold``; with the default one (as for a short trial plan), a warning."""
+    ``ref`` still moves (:func:`~ftc_pin.studies.rows.window_of`): refused with a
+    ``min_hold`` other than the default :data:`MIN_HOLD`; with the default (as in a
+    short trial plan), a :class:`PlanWarning`."""
     w = window_of(ref, c.duration, c.healthy_from)
     last = w.move_until - c.min_hold
     moving = f"its reference moves until {w.move_until:g} s"
@@ -233,15 +234,17 @@ def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
             f"{moving} and {hold}, so no healthy run can be recovered; expected at "
             f"most {last:g} s"
         )
-    onsets = list(c.faults.onsets)
-    if c.faults.random_count:
-        onsets.append(round(c.faults.random_onset[1], 6))
-    late = [t for t in onsets if not t <= last]
+    late = [(f"faults.onsets[{k}] = {t!r}", "") for k, t in enumerate(c.faults.onsets)]
+    late = [x for x, t in zip(late, c.faults.onsets) if not t <= last]
+    hi = round(c.faults.random_onset[1], 6)
+    if c.faults.random_count and not hi <= last:
+        late.append((f"faults.random.onset = {list(c.faults.random_onset)!r}", "some of "))
     if late and problem is None:
+        key, some = late[0]
         problem = (
-            f"{where}: robot {r.source!r}: a fault onset at {late[0]!r} s; {moving} and "
-            f"{hold}, so no such run can be recovered; expected onsets of at most "
-            f"{last:g} s (a longer path, or a later end of the motion)"
+            f"{where}: robot {r.source!r}: {key} s; {moving} and {hold}, so {some}these "
+            f"runs cannot be recovered; expected onsets of at most {last:g} s (a longer "
+            "path, or a later end of the motion)"
         )
     if problem is None:
         return
