@@ -361,3 +361,24 @@ def test_the_report_counts_aborted_and_infeasible_runs_apart():
     # the aborted run counts in the median and the worst case, at the 1 rad bound
     assert s["median RMS while moving [rad]"] == pytest.approx(0.505)
     assert s["worst error while moving [rad]"] == 1.0
+
+
+def test_the_plant_builder_refuses_what_it_cannot_build_naming_it():
+    from ftc_pin import load_robot
+    from ftc_pin.exceptions import GainError
+    from ftc_pin.studies.rigs import FAITHFUL_LATENCY, build_rig, true_arm
+
+    arm = load_robot("two_link")
+    with pytest.raises(GainError, match=r"plant.*'realistic'.*one of ideal, franka_like"):
+        build_rig(arm, "realistic", 1e-3)
+    with pytest.raises(GainError, match=r"dt.*0.0001.*1 kHz"):
+        build_rig(arm, "faithful", 1e-4)
+    with pytest.raises(GainError, match=r"dt.*franka_like preset's control period 0.001 s"):
+        build_rig(arm, "franka_like", 1e-4)
+    assert true_arm(arm) is arm  # no payload, no spread: the model itself
+    ideal = build_rig(arm, "ideal", 1e-3)
+    assert (ideal.plant, ideal.safety, ideal.robot_gravity, ideal.latency) == (arm, None, False, 0)
+    rig = build_rig(arm, "faithful_limited", 1e-3, seed=3)
+    assert rig.safety.torque_rate == "limit" and rig.robot_gravity
+    assert rig.latency == FAITHFUL_LATENCY
+    assert rig.sensors.seed == 3
