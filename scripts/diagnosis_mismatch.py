@@ -70,8 +70,7 @@ CONTROLLER = "CTC-PID"
 SKIP = 0.1
 
 
-def _params() -> dict:
-    path = ROOT / "benchmark-out" / "presets.json"
+def _params(path: Path = ROOT / "benchmark-out" / "presets.json") -> dict:
     if not path.exists():
         return {}
     for p in json.loads(path.read_text())["presets"]:
@@ -160,11 +159,17 @@ def main() -> None:
         default="",
         help=f"comma-separated, of {', '.join(KNOWN)}: what the observer is given (docstring)",
     )
+    ap.add_argument(
+        "--presets",
+        type=Path,
+        default=ROOT / "benchmark-out" / "presets.json",
+        help="the benchmark's tuned presets (the controller's; default: benchmark-out's)",
+    )
     a = ap.parse_args()
     know = frozenset(k for k in a.know.split(",") if k)
     if not know <= set(KNOWN):
         ap.error(f"--know: {sorted(know - set(KNOWN))} not one of {', '.join(KNOWN)}")
-    params = _params()
+    params = _params(a.presets)
     print(f"controller {CONTROLLER} {params or '(for_robot)'}")
     print(f"the observer knows: {', '.join(sorted(know)) or 'the model only'}")
     train = next(c for c in cases("panda", "faithful", "train") if c.joint is None)
