@@ -25,6 +25,7 @@ from ..disturbances import (
 )
 from ..exceptions import DimensionError, FaultError, GainError
 from ..robot.model import Robot
+from . import native
 from .integrators import (
     INTEGRATORS,
     Integrator,
@@ -177,6 +178,15 @@ class PinocchioEngine(Engine):
         self._damping = np.ascontiguousarray(robot.damping, dtype=float)
         self._coulomb = np.ascontiguousarray(robot.coulomb_friction, dtype=float)
         self._buf = [np.empty(robot.nv) for _ in range(7)]
+        #: whether the compiled step (:mod:`ftc_pin.plant.native`) runs the fused path
+        self.native = bool(native.AVAILABLE and self._fused and robot.model.nq == robot.nv)
+        self._native = None
+        if self.native:
+            self._native = native.FusedStep(
+                robot.nv, self.substeps, integrator == "rk4", self._amp,
+                np.ascontiguousarray(self._sig.ravel()), self._has_sig, self._damping,
+                self._coulomb, self._friction,
+            )  # fmt: skip
 
     def check_step(self, q: np.ndarray, dt: float) -> None:
         """Refuse a plant step at which explicit integration of the friction is unstable.
@@ -239,11 +249,17 @@ class PinocchioEngine(Engine):
         """:meth:`advance` without locks, for a disturbance-free or A sin(v) plant.
 
         The same operations in the same order as the general path (tests hold them
-        equal bit for bit), in four kernel calls and four ABA calls per RK4 step.
+        equal bit for bit), in four kernel calls and four ABA calls per RK4 step, or
+        in one call of the compiled step where it is built (:mod:`ftc_pin.plant.native`).
         """
         model, data = self._model, self._data
         amp, d, c, fr = self._amp, self._damping, self._coulomb, self._friction
         sig, hs = self._sig, self._has_sig
+        if self.native:
+            q_out = np.empty_like(q)
+            v_out = np.empty_like(v)
+            self._native.advance(model, data, q, v, tau, dt, q_out, v_out)
+            return q_out, v_out
         u, q2, v2, q3, v3, q4, v4 = self._buf
         aba = pin.aba
         h = dt / self.substeps

@@ -95,12 +95,22 @@ def code_identity() -> tuple[str, str]:
 
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256(_dependency_versions().encode() + b"\0")
-    for p in sorted(list(root.rglob("*.py")) + list(root.rglob("*.urdf"))):
-        if "__pycache__" in p.parts:
-            continue
+    for p in source_files():
         h.update(p.relative_to(root).as_posix().encode() + b"\0")
         h.update(p.read_bytes() + b"\0")
     return __version__, h.hexdigest()
+
+
+#: what :func:`code_identity` hashes: the Python, the bundled URDFs and the compiled
+#: plant step's C++ source (:mod:`ftc_pin.plant.native`)
+SOURCE_SUFFIXES = (".py", ".urdf", ".cpp")
+
+
+def source_files() -> list[Path]:
+    """The installed package's files that :func:`code_identity` covers, in its order."""
+    root = Path(__file__).resolve().parent.parent
+    found = (p for p in root.rglob("*") if p.suffix in SOURCE_SUFFIXES and p.is_file())
+    return sorted(p for p in found if "__pycache__" not in p.parts)
 
 
 class NotCurrent(NamedTuple):

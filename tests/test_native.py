@@ -1,0 +1,192 @@
+"""The compiled plant step (ftc_pin.plant.native) against the plain-Python fused path.
+
+The two must give the same bytes: the same operations in the same order, and the same
+ABA (the pin wheel's). The README's install builds the extension; these tests fail
+when it was not built, unless FTC_PIN_NATIVE=0 says it is off on purpose.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ftc_pin import (
+    SinusoidalVelocityDisturbance,
+    load_robot,
+)
+from ftc_pin.disturbances import DisturbanceSum, SigmoidFriction
+from ftc_pin.plant import PlantChange, make_plant, native
+from ftc_pin.plant.engine import PinocchioEngine
+
+OFF = os.environ.get("FTC_PIN_NATIVE") == "0"
+needs_native = pytest.mark.skipif(not native.AVAILABLE, reason=native.STATUS)
+
+
+def same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.skipif(OFF, reason="FTC_PIN_NATIVE=0: the compiled step is off on purpose")
+def test_the_install_built_the_compiled_step():
+    assert native.AVAILABLE, native.STATUS
+    assert native.STATUS.startswith("on: built against pin " + pin.__version__)
+    assert len(native.SOURCE_SHA256) == 64
+
+
+def _pair(robot, disturbance, substeps, integrator):
+    fast = PinocchioEngine(robot, disturbance, substeps=substeps, integrator=integrator)
+    slow = PinocchioEngine(robot, disturbance, substeps=substeps, integrator=integrator)
+    slow.native = False
+    assert fast.native and fast._fused and slow._fused
+    return fast, slow
+
+
+@needs_native
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+@pytest.mark.parametrize("substeps", [1, 4])
+@pytest.mark.parametrize(
+    "disturbance",
+    [
+        None,
+        SinusoidalVelocityDisturbance((0.3, 0.0, 0.1, 0.2, 0.05, 0.01, 0.002)),
+        SigmoidFriction.panda(),
+        DisturbanceSum((SigmoidFriction.panda(), SinusoidalVelocityDisturbance(0.2))),
+    ],
+)
+def test_the_compiled_step_is_the_python_step_bit_for_bit(integrator, substeps, disturbance):
+    panda = load_robot("panda")
+    rng = np.random.default_rng(substeps)
+    plant = make_plant(panda, PlantChange(damping=0.5, coulomb=0.2))  # friction on every joint
+    for robot in (panda, plant):
+        fast, slow = _pair(robot, disturbance, substeps, integrator)
+        for _ in range(25):
+            q = pin.randomConfiguration(robot.model)
+            v, tau = rng.normal(0, 2, 7), rng.normal(0, 20, 7)
+            v[rng.integers(7)] = 0.0  # sgn(0) and the sigmoid at rest
+            a = fast.advance(0.1, q, v, tau, 1e-3, None)
+            b = slow.advance(0.1, q, v, tau, 1e-3, None)
+            assert same(a[0], b[0]) and same(a[1], b[1])
+            assert a[0] is not q and a[1] is not v  # new arrays, as the engine promises
+
+
+@needs_native
+def test_the_two_link_paper_plant_is_the_same_and_the_inputs_are_not_changed():
+    robot = load_robot("two_link", gravity=9.8)
+    fast, slow = _pair(robot, SinusoidalVelocityDisturbance(0.2), 1, "rk4")
+    q, v, tau = np.array([0.3, -0.2]), np.array([0.1, 0.4]), np.array([2.0, -1.0])
+    keep = q.copy(), v.copy(), tau.copy()
+    for _ in range(200):
+        (qa, va), (qb, vb) = (
+            fast.advance(0, q, v, tau, 1e-4, None),
+            slow.advance(0, q, v, tau, 1e-4, None),
+        )
+        assert same(qa, qb) and same(va, vb)
+    assert all(same(x, y) for x, y in zip((q, v, tau), keep))
+
+
+@needs_native
+def test_non_finite_inputs_propagate_as_in_python():
+    panda = load_robot("panda")
+    fast, slow = _pair(panda, SinusoidalVelocityDisturbance(0.2), 1, "rk4")
+    q, v = np.zeros(7), np.zeros(7)
+    for bad in (np.nan, np.inf, -np.inf):
+        tau = np.zeros(7)
+        tau[3] = bad
+        a = fast.advance(0.0, q, v, tau, 1e-3, None)
+        b = slow.advance(0.0, q, v, tau, 1e-3, None)
+        for x, y in zip(a, b):
+            assert np.array_equal(np.isnan(x), np.isnan(y))
+            assert np.array_equal(x, y, equal_nan=True)
+
+
+@needs_native
+def test_wrong_sizes_are_refused_with_a_message_not_a_crash():
+    panda = load_robot("panda")
+    m, d = panda.model, panda.model.createData()
+    z = np.zeros(7)
+    make = [7, 1, True, z, np.zeros(28), False, z, z, False]
+    for i, name in ((3, "amp"), (4, "sig"), (6, "damping")):
+        bad = list(make)
+        bad[i] = np.zeros(3)
+        with pytest.raises(ValueError, match=f"{name} has 3 elements, expected"):
+            native.FusedStep(*bad)
+    with pytest.raises(ValueError, match="substeps < 1"):
+        native.FusedStep(7, 0, *make[2:])
+    step = native.FusedStep(*make)
+    call = [m, d, z, z, z, 1e-3, np.empty(7), np.empty(7)]
+    for i, name in ((2, "q"), (4, "tau"), (6, "q_out")):
+        bad = list(call)
+        bad[i] = np.zeros(3)
+        with pytest.raises(ValueError, match=f"{name} has 3 elements, expected"):
+            step.advance(*bad)
+    two = load_robot("two_link").model
+    with pytest.raises(ValueError, match="the model's nq and nv has 2 elements, expected 7"):
+        step.advance(two, two.createData(), *call[2:])
+
+
+RUN = textwrap.dedent(
+    """
+    import hashlib, json
+    import numpy as np
+    from ftc_pin import AdaptiveDSMC, LossOfEffectiveness, SinusoidalVelocityDisturbance, Step
+    from ftc_pin import load_robot, simulate
+    from ftc_pin.active import ObserverCompensated
+    from ftc_pin.plant import franka_like, native, payload_at
+    from ftc_pin.references import MinimumJerkPath
+    from ftc_pin.studies.panda import PANDA_WAYPOINTS
+
+    panda = load_robot("panda")
+    pre = franka_like(seed=3)
+    ref = MinimumJerkPath(PANDA_WAYPOINTS, 1.0)
+    q0, v0, _ = ref.evaluate(0.0)
+    ctrl = ObserverCompensated(
+        AdaptiveDSMC.for_robot(panda, pre.dt, law="per_joint"), 30.0, drive=pre.actuators
+    )
+    res = simulate(
+        panda, ctrl, ref, duration=0.15, dt=pre.dt, q0=q0, v0=v0,
+        plant=payload_at(panda, "panda_link7", 1.5), actuators=pre.actuators,
+        sensors=pre.sensors, disturbance=SinusoidalVelocityDisturbance(0.2),
+        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(0.05), factor=0.6)],
+        progress=False,
+    )
+    h = hashlib.sha256()
+    for name in ("q", "v", "q_meas", "v_meas", "tau_cmd", "tau_applied", "saturated"):
+        h.update(getattr(res, name).tobytes())
+    print(json.dumps({"native": native.AVAILABLE, "status": native.STATUS,
+                      "digest": h.hexdigest()}))
+    """
+)
+
+
+@needs_native
+def test_a_realistic_run_is_the_same_with_the_compiled_step_off():
+    """FTC_PIN_NATIVE=0 switches to the Python path: the same run, the same bytes."""
+    out = {}
+    for flag in ("1", "0"):
+        env = {**os.environ, "FTC_PIN_NATIVE": flag}
+        done = subprocess.run(
+            [sys.executable, "-c", RUN], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert done.returncode == 0, done.stderr
+        got = json.loads(done.stdout.strip().splitlines()[-1])
+        out[got["native"]] = got
+    assert set(out) == {True, False}
+    assert out[False]["status"] == "off: FTC_PIN_NATIVE=0 in the environment"
+    assert out[True]["digest"] == out[False]["digest"]
+
+
+def test_the_code_digest_covers_the_compiled_source():
+    from ftc_pin.studies.provenance import source_files
+
+    src = [p for p in source_files() if p.name == "_native.cpp"]
+    assert len(src) == 1
+    if native.AVAILABLE:  # the extension was built from the source that is shipped
+        assert hashlib.sha256(src[0].read_bytes()).hexdigest() == native.SOURCE_SHA256
