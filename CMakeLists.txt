@@ -5,12 +5,21 @@
 # The extension is optional: when a piece is missing, or FTC_PIN_NATIVE=0 is set at build
 # time, nothing is built and ftc_pin runs its plain-Python plant path (the same results).
 cmake_minimum_required(VERSION 3.18)
-project(ftc_pin_native LANGUAGES CXX)
+project(ftc_pin_native LANGUAGES NONE)
 
 if(DEFINED ENV{FTC_PIN_NATIVE} AND "$ENV{FTC_PIN_NATIVE}" STREQUAL "0")
   message(WARNING "ftc_pin: FTC_PIN_NATIVE=0, the compiled plant step is not built")
   return()
 endif()
+
+include(CheckLanguage)
+check_language(CXX)
+if(NOT CMAKE_CXX_COMPILER)
+  message(WARNING "ftc_pin: no C++ compiler; the compiled plant step is not built (the "
+                  "plain-Python path is used)")
+  return()
+endif()
+enable_language(CXX)
 
 find_package(Python 3.10 COMPONENTS Interpreter Development.Module NumPy)
 if(NOT Python_FOUND OR NOT Python_NumPy_FOUND)

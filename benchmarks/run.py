@@ -11,19 +11,25 @@ paper case, reproduce and the studies are timed once each:
 1. **Closed loops, per control period**, against the raw Pinocchio calls they need
    (one shared dynamics tick, crba + computeCoriolisMatrix + computeGeneralizedGravity
    + computeMinverse on the controller's model, plus four ABA calls of RK4 on the
-   plant) timed on the run's own states: the realistic Panda (per-joint DSMC with
+   plant) timed on the run's own states: the robot-faithful Panda (the benchmark's
+   plant: libfranka's drive and sensors, its rules, identified friction, and its
+   tuned-family DSMC per joint with the momentum observer, on a slower path that
+   stays within the speed limits) and the realistic Panda (per-joint DSMC with
    the momentum observer, the franka-like drive and sensors, a 1.5 kg unmodelled
    payload, the 0.2 sin(q') disturbance, a loss of effectiveness) within 2.5x; the
    ideal loop (per-joint DSMC) within 1.5x; the ideal loop on the MuJoCo engine
-   within 1.5x of ``mj_step`` plus the controller.
+   within 1.5x of ``mj_step`` plus the controller. The realistic and ideal loops
+   and the paper case also run with the compiled plant step off
+   (``ftc_pin.plant.native``), for its share.
 2. **The paper case** (two-link, 20 s at 1e-4 s) within 1.5x of a hand-written
    simulation of the same law (``hand_written.py``), and ``ftc-pin reproduce``
    under 20 s.
 3. **The studies on two cores** (``studies.py``): tune, benchmark, campaign; two
    workers at least 1.9x one.
 4. **Nothing changes a result**: the realistic run with numba and as plain Python
-   (``NUMBA_DISABLE_JIT=1``), and with the engine's fused path and its general path,
-   bit for bit; the studies' numbers on one and two workers.
+   (``NUMBA_DISABLE_JIT=1``), with the compiled plant step and without, and with the
+   engine's fused path and its general path, bit for bit; the studies' numbers on one
+   and two workers.
 """
 
 from __future__ import annotations
@@ -59,11 +65,14 @@ from ftc_pin import (
     simulate,
 )
 from ftc_pin.active import ObserverCompensated
-from ftc_pin.plant import franka_like, payload_at
+from ftc_pin.disturbances import SigmoidFriction
+from ftc_pin.plant import franka_like, native, payload_at
 from ftc_pin.plant.engine import PinocchioEngine
 from ftc_pin.plant.stages.lag import lag
 from ftc_pin.references import MinimumJerkPath
+from ftc_pin.studies.benchmark.families import family
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
+from ftc_pin.studies.rigs import build_rig
 
 DT = 1e-3
 STEPS = 3000
@@ -79,6 +88,7 @@ def _panda_runs():
     plant = payload_at(panda, "panda_link7", 1.5, com=(0, 0, 0.05))
     pre = franka_like(seed=0)
     ref = MinimumJerkPath(PANDA_WAYPOINTS, 1.0)
+    slow_ref = MinimumJerkPath(PANDA_WAYPOINTS, 2.0)
     q0, v0, _ = ref.evaluate(0.0)
     common = dict(duration=STEPS * DT, dt=DT, q0=q0, v0=v0, progress=False)
 
@@ -103,15 +113,61 @@ def _panda_runs():
     def general():  # the same run on the engine's general (unfused) path
         eng = PinocchioEngine(plant, SinusoidalVelocityDisturbance(0.2))
         eng._fused = False
+        eng.native = False
         return realistic(engine=eng)
 
-    def ideal():
-        return simulate(panda, dsmc(), ref, **common)
+    def realistic_python():  # the fused path in Python: the compiled plant step off
+        eng = PinocchioEngine(plant, SinusoidalVelocityDisturbance(0.2))
+        eng.native = False
+        return realistic(engine=eng)
+
+    def faithful(engine="pinocchio"):  # the benchmark's plant, by the robot's rules
+        rig = build_rig(
+            panda,
+            "faithful",
+            DT,
+            disturbance=SinusoidalVelocityDisturbance(0.2),
+            arm=plant,
+            friction=SigmoidFriction.panda(),
+        )
+        ctrl = family("DSMC per joint + observer").make(
+            panda, DT, None, latency=rig.latency, drive=rig.actuators
+        )
+        return simulate(
+            panda,
+            ctrl,
+            slow_ref,  # within the Panda's speed limits: the run is not stopped by a rule
+            plant=rig.plant,
+            actuators=rig.actuators,
+            sensors=rig.sensors,
+            disturbance=rig.disturbance,
+            safety=rig.safety,
+            robot_gravity=rig.robot_gravity,
+            faults=[LossOfEffectiveness("panda_joint2", schedule=Step(1.0), factor=0.7)],
+            engine=engine,
+            **common,
+        )
+
+    def ideal(engine="pinocchio"):
+        return simulate(panda, dsmc(), ref, engine=engine, **common)
+
+    def ideal_python():
+        eng = PinocchioEngine(panda)
+        eng.native = False
+        return ideal(engine=eng)
 
     def mujoco():
         return simulate(panda, dsmc(), ref, engine="mujoco", **common)
 
-    return panda, plant, {"realistic": realistic, "general": general, "ideal": ideal}, mujoco
+    runs = {
+        "realistic": realistic,
+        "realistic_python": realistic_python,
+        "faithful": faithful,
+        "general": general,
+        "ideal": ideal,
+        "ideal_python": ideal_python,
+    }
+    return panda, plant, runs, mujoco
 
 
 def _digest(res) -> str:
@@ -127,6 +183,11 @@ def bench_loops(rounds: int = 3) -> dict:
     m, d = panda.model, panda.model.createData()
     mp, dp = plant.model, plant.model.createData()
     first = {k: fn() for k, fn in runs.items()}  # warm-up, and the states of the baselines
+    for k, res in first.items():  # every period is run: none stopped by a rule or diverged
+        if res.t.shape[0] != STEPS + 1:
+            raise RuntimeError(
+                f"the {k} loop stopped after {res.t.shape[0]} of {STEPS + 1} periods"
+            )
     res = first["realistic"]
     idx = np.linspace(0, STEPS, 64).astype(int)
     states = [(res.q[k], res.v[k], res.tau_applied[k]) for k in idx]
@@ -160,9 +221,17 @@ def bench_loops(rounds: int = 3) -> dict:
         "per_step_us": best,
         "raw_pinocchio_us": raw,
         "realistic_ratio": best["realistic"] / raw,
+        "faithful_ratio": best["faithful"] / raw,
         "ideal_ratio": best["ideal"] / raw,
         "general_path_ratio": best["general"] / raw,
+        "realistic_python_ratio": best["realistic_python"] / raw,
+        "ideal_python_ratio": best["ideal_python"] / raw,
+        "compiled_step": native.STATUS,
         "fused_equals_general": _digest(first["realistic"]) == _digest(first["general"]),
+        "compiled_equals_python": (
+            _digest(first["realistic"]) == _digest(first["realistic_python"])
+            and _digest(first["ideal"]) == _digest(first["ideal_python"])
+        ),
     }
     try:
         out["mujoco"] = _bench_mujoco(panda, mujoco, rounds)
@@ -216,6 +285,13 @@ def bench_paper_case(duration: float = 20.0) -> dict:
     t0 = time.perf_counter()
     res = simulate(robot, ctrl, Sinusoid.paper(), duration=duration, faults=fault, **kw)
     t_ftc = time.perf_counter() - t0
+    eng = PinocchioEngine(robot, dist)
+    eng.native = False  # the same run with the plant step in Python
+    t0 = time.perf_counter()
+    res_py = simulate(
+        robot, ctrl, Sinusoid.paper(), duration=duration, faults=fault, engine=eng, **kw
+    )
+    t_py = time.perf_counter() - t0
     t0 = time.perf_counter()
     q_hand = analytic_paper_case(gains, dt, duration)
     t_hand = time.perf_counter() - t0
@@ -226,6 +302,9 @@ def bench_paper_case(duration: float = 20.0) -> dict:
         "ftc_pin_s": t_ftc,
         "hand_written_s": t_hand,
         "ratio": t_ftc / t_hand,
+        "python_step_s": t_py,
+        "python_step_ratio": t_py / t_hand,
+        "compiled_equals_python": bool(np.array_equal(res.q, res_py.q)),
         "max_abs_q_difference_rad": float(diff.max()),
         "agree_to_1e-9_rad_until_s": float(res.t[first[0]]) if first.size else duration,
     }
@@ -294,12 +373,22 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
     us, raw = lp["per_step_us"], lp["raw_pinocchio_us"]
     base = f"{raw:.1f} us: tick {us['tick']:.1f} + 4 ABA x {us['aba']:.2f}"
     for key, label, target in (
+        ("faithful", "robot-faithful Panda loop (the benchmark's), per period", 2.5),
         ("realistic", "realistic Panda loop (DSMC per joint + observer), per period", 2.5),
         ("ideal", "ideal Panda loop (DSMC per joint), per period", 1.5),
     ):
+        if key not in us:
+            continue
         ratio = us[key] / raw
         met = "yes" if ratio <= target else "no"
         out.append((label, f"{us[key]:.1f} us", base, f"{ratio:.2f}x", f"<= {target}x", met))
+    for key, label in (
+        ("realistic_python", "  the same realistic loop, plant step in Python"),
+        ("ideal_python", "  the same ideal loop, plant step in Python"),
+    ):
+        if key in us:
+            ratio = lp[f"{key}_ratio"]
+            out.append((label, f"{us[key]:.1f} us", "", f"{ratio:.2f}x", "", ""))
     out.append(
         (
             "  the same realistic loop, engine's general path",
@@ -338,6 +427,17 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
             "yes" if p["ratio"] <= 1.5 else "no",
         )
     )
+    if "python_step_s" in p:
+        out.append(
+            (
+                "  the same paper case, plant step in Python",
+                f"{p['python_step_s']:.2f} s",
+                "",
+                f"{p['python_step_ratio']:.2f}x",
+                "",
+                "",
+            )
+        )
     if "reproduce" in r:
         w = r["reproduce"]["wall_s"]
         ok = "yes" if w < 20 else "no"
@@ -368,8 +468,10 @@ def rows(r: dict) -> list[tuple[str, str, str, str, str, str]]:
             )
         )
     same = [lp["fused_equals_general"], r["plain_python"]["same"]]
+    same += [lp.get("compiled_equals_python", True), p.get("compiled_equals_python", True)]
     same += [s["same_numbers"] for s in studies.values()]
-    out.append(("same numbers: fused/general, numba/Python, 1/2 workers", "", "", "", "", ""))
+    label = "same numbers: compiled/Python step, fused/general, numba/Python, 1/2 workers"
+    out.append((label, "", "", "", "", ""))
     out[-1] = (*out[-1][:5], "yes" if all(same) else "NO")
     return out
 
