@@ -346,3 +346,39 @@ def test_a_realistic_run_is_the_same_with_and_without_numba(compiled):
         out[got["backend"]] = got["digest"]
     assert set(out) == {"numba", "python"}
     assert out["numba"] == out["python"]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_loop_guards_decide_as_the_dot_products_did(seed):
+    """_guards.below(x, b) is x @ x < b, also for NaN, infinities and overflow."""
+    from ftc_pin._guards import below, both_below
+
+    rng = np.random.default_rng(seed)
+    specials = (np.nan, np.inf, -np.inf, 1e200, -0.0, 0.0)
+    for _ in range(200):
+        x = rng.normal(0, 10.0 ** rng.integers(-3, 8), 7)
+        if rng.random() < 0.3:
+            x[rng.integers(7)] = specials[rng.integers(len(specials))]
+        y = rng.normal(0, 1e3, 7)
+        with np.errstate(over="ignore", invalid="ignore"):
+            xx, yy = x @ x, y @ y
+            for bound in (1e24, 1e12, 1e2, float(xx) * 2 if np.isfinite(xx) else 1.0):
+                want = bool(xx < bound)
+                assert below(x, bound) == want
+                assert both_below(y, bound, x, bound) == (want and bool(yy < bound))
+                assert both_below(x, bound, y, bound) == (want and bool(yy < bound))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_command_lowpass_is_numpys_expression(seed):
+    """safety_kernels.lowpass is gain tau + (1 - gain) last, bit for bit."""
+    from ftc_pin.runtime.safety_kernels import lowpass
+
+    rng = np.random.default_rng(seed)
+    for gain in (0.01, 0.3, 0.999, 0.4722688436205389):
+        tau, last = rng.normal(0, 50, 7), rng.normal(0, 50, 7)
+        tau[rng.integers(7)] = (np.nan, np.inf, -0.0)[rng.integers(3)]
+        out = np.empty(7)
+        lowpass(tau, last, gain, out)
+        with np.errstate(invalid="ignore"):
+            assert same(out, gain * tau + (1.0 - gain) * last)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .._guards import both_below
 from ..disturbances import Disturbance
 from ..exceptions import DivergenceError, FaultError, FtcPinError, GainError
 from ..faults.actuator import ActuatorFault
@@ -298,7 +299,7 @@ class SimulatedRobot(RobotBackend):
             v = v.copy()
             v[lock] = 0.0  # the joint is caught and held
         q, v = self.engine.advance(tk, self._q, v, tau_a, self.dt, lock)
-        if not (v @ v < self._vmax2 and q @ q < self._qmax2):  # also False for NaN
+        if not both_below(q, self._qmax2, v, self._vmax2):  # also False for NaN
             names = self.joint_names
             if not v @ v < self._vmax2:
                 raise DivergenceError.first(names, k + 1, tk + self.dt, "v", v, self._vmax)

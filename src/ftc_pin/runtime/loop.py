@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm.auto import tqdm
 
+from .._guards import below
 from ..backends.base import Measurement, RobotBackend
 from ..control.base import Controller
 from ..exceptions import DimensionError, DivergenceError, FaultError
@@ -166,7 +167,7 @@ class ControlLoop:
             raise DimensionError(
                 f"the torque returned by {self._label}.update", np.shape(tau), (self.n,)
             )
-        if not tau @ tau < 1e24:  # also False for NaN
+        if not (below(tau, 1e24) if tau.dtype == _F8 else tau @ tau < 1e24):  # NaN: False
             if not self._online:
                 names = self.robot.joint_names
                 raise DivergenceError.first(names, k, self.t[k], "tau_cmd", tau, 1e12)
@@ -262,6 +263,9 @@ class ControlLoop:
                 report = replace(report, trips=trips)
         timing = TickTiming(self._TICK[:rows].copy(), cycle[:rows].copy(), self.dt, gc_state)
         return arrays, states, report, timing
+
+
+_F8 = np.dtype(np.float64)
 
 
 def drive(

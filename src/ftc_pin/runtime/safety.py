@@ -332,7 +332,9 @@ class SafetyLayer:
         has_last = self._last is not None
         last = self._last if has_last else self._zeros
         if self.gain != 1.0 and has_last:  # libfranka's lowpassFilter, before the other rules
-            tau = self.gain * tau + (1.0 - self.gain) * last
+            filtered = np.empty(tau.shape)
+            _kernels.lowpass(tau, last, self.gain, filtered)  # gain tau + (1 - gain) last
+            tau = filtered
         out = np.empty_like(tau)
         over, bind = self._over, self._bind
         bad, first_over, worst = _kernels.filter_command(

@@ -13,7 +13,7 @@ import numpy as np
 
 from .._jit import jit
 
-__all__ = ["check_state", "filter_command"]
+__all__ = ["check_state", "filter_command", "lowpass"]
 
 
 @jit
@@ -32,6 +32,14 @@ def check_state(
         if vel < 0 and abs(v[i]) > vmax[i]:
             vel = i
     return bad, pos, vel
+
+
+@jit
+def lowpass(tau: np.ndarray, last: np.ndarray, gain: float, out: np.ndarray) -> None:
+    """out = gain tau + (1 - gain) last: libfranka's lowpassFilter, numpy's operations."""
+    c = 1.0 - gain
+    for i in range(tau.shape[0]):
+        out[i] = gain * tau[i] + c * last[i]
 
 
 @jit
