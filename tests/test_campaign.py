@@ -143,7 +143,10 @@ def test_diverging_scenario_is_a_failed_row_and_others_complete(tmp_path):
     "controller, match",
     [
         ({"kind": "computed_torque", "gains": {"kp": -1.0, "kd": 1.0}}, r"'bad'.*kp = -1.0"),
-        ({"kind": "computed_torque", "gains": "two_lnk"}, r"'bad'.*one of two_link, panda"),
+        (
+            {"kind": "computed_torque", "gains": "two_lnk"},
+            r"'bad'.*one of 'for_robot', 'two_link', 'panda'",
+        ),
         ({"kind": "computed_torque", "gains": {"kp": 1.0, "kq": 1.0}}, r"gains.kq"),
         ({"kind": "adaptive_dsmc", "gains": "paper", "options": {"lw": 1}}, r"options.lw"),
     ],

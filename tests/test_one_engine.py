@@ -4,6 +4,7 @@ schema, the judging rules and the controller assembly (issue 18, item 7)."""
 from __future__ import annotations
 
 import math
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -89,7 +90,16 @@ def test_friction_defaults_to_the_panda_on_the_faithful_panda_and_can_be_switche
 def test_a_faithful_plant_at_another_period_is_refused_naming_it():
     d = _panda_campaign({"preset": "faithful"}, [PID])
     d["campaign"]["dt"] = 5e-4
-    with pytest.raises(CampaignError, match=r"faithful.*1 kHz"):
+    with pytest.raises(CampaignError, match=r"faithful.*1 kHz") as err:
+        campaign_from_dict(d).check()
+    msg = str(err.value)
+    assert "campaign.dt = 0.0005 does not suit plant.preset = 'faithful'" in msg
+    assert msg.count("robot 'panda'") == 1 and "gain" not in msg
+
+
+def test_a_misspelled_gain_preset_lists_the_names_that_are_valid():
+    d = _panda_campaign({"preset": "faithful"}, [{**PID, "gains": "for_robt"}])
+    with pytest.raises(CampaignError, match=r"'for_robt'.*one of 'for_robot', or a table"):
         campaign_from_dict(d).check()
 
 
@@ -382,3 +392,23 @@ def test_the_plant_builder_refuses_what_it_cannot_build_naming_it():
     assert rig.safety.torque_rate == "limit" and rig.robot_gravity
     assert rig.latency == FAITHFUL_LATENCY
     assert rig.sensors.seed == 3
+
+
+def test_a_path_faster_than_the_speed_limits_on_the_robots_rules_is_warned_of():
+    from ftc_pin.studies.campaign.validate import PlanWarning
+
+    d = _panda_campaign({"preset": "faithful"}, [PID])
+    d["robots"][0]["reference"]["segment"] = 0.6
+    d["campaign"]["duration"] = 3.0
+    with pytest.warns(PlanWarning, match=r"asks \S+ rad/s of 'panda_joint\d', whose speed limit"):
+        campaign_from_dict(d).check()
+    d["robots"][0]["plant"] = {"preset": "franka_like"}  # no robot rules: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PlanWarning)
+        campaign_from_dict(d).check()
+    d["robots"][0]["plant"] = {"preset": "faithful"}
+    d["robots"][0]["reference"]["segment"] = 2.0  # the example's path is within the limits
+    d["campaign"]["duration"] = 7.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PlanWarning)
+        campaign_from_dict(d).check()

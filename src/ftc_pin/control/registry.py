@@ -100,8 +100,9 @@ def build_gains(kind: str, gains: str | Mapping[str, Any]) -> object:
         if gains == "for_robot":
             raise GainError("gains", gains, "a robot: use build_controller(..., 'for_robot')")
         if gains not in k.presets:
+            names = ", ".join(repr(p) for p in ("for_robot", *k.presets))
             raise GainError(
-                "gains", gains, f"a preset of {kind}: one of {', '.join(k.presets)}, or a table"
+                "gains", gains, f"for {kind}, one of {names}, or a table of gain values"
             )
         return k.presets[gains]()
     if not isinstance(gains, Mapping):

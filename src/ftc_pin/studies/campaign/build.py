@@ -104,6 +104,11 @@ def rig(spec: Any, arm: Robot, dt: float, disturbance: Mapping[str, Any] | None)
             seed=int(p.get("seed", 0)),
         )
     except GainError as exc:
+        if exc.name == "dt":  # the plan's period, not a gain
+            raise CampaignError(
+                f"robot {spec.source!r}: campaign.dt = {exc.value!r} does not suit "
+                f"plant.preset = {name!r}: expected {exc.expected}"
+            ) from None
         raise CampaignError(f"robot {spec.source!r}: plant.preset = {name!r}: {exc}") from None
 
 

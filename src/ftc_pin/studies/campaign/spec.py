@@ -66,6 +66,7 @@ from .estimate import ROW_BYTES, STEP_US, STEP_US_PER_DOF, CampaignEstimate
 from .validate import (
     HEALTHY_FROM,
     MIN_STEPS,
+    check_speed,
     check_together,
     check_values,
     check_window,
@@ -377,7 +378,9 @@ class Campaign:
                         "installed; pip install 'ftc_pin[mujoco]'"
                     ) from None
             try:
-                _rig(r, robot, self.dt, self.disturbance)
+                rig = _rig(r, robot, self.dt, self.disturbance)
+            except CampaignError as exc:  # it names the robot and the key
+                raise CampaignError(f"{where}: {exc}") from None
             except FtcPinError as exc:
                 raise CampaignError(f"{where}: robot {r.source!r} plant: {exc}") from None
             if ref.n != robot.nv:
@@ -385,6 +388,7 @@ class Campaign:
                     f"{where}: robot {r.source!r} has {robot.nv} joints; its reference has {ref.n}"
                 )
             check_window(self, where, r, ref)
+            check_speed(self, where, r, ref, robot, rig)
             for c in self.controllers:
                 try:
                     build_controller(c.kind, robot, self.dt, c.gains, c.options)

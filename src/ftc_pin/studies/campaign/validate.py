@@ -13,6 +13,8 @@ import warnings
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from ...control.registry import CONTROLLER_KINDS, build_gains, check_options
 from ...exceptions import CampaignError, FtcPinError
 from ...faults.spec import FAULT_KINDS, make_fault
@@ -39,6 +41,7 @@ __all__ = [
     "MIN_HOLD",
     "MIN_STEPS",
     "PlanWarning",
+    "check_speed",
     "check_together",
     "check_values",
     "check_window",
@@ -252,6 +255,29 @@ def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
         raise CampaignError(problem)
     warnings.warn(
         PlanWarning(problem + " (with the default min_hold the plan is run as given)"),
+        stacklevel=3,
+    )
+
+
+def check_speed(c: Any, where: str, r: Any, ref: Reference, robot: Any, rig: Any) -> None:
+    """A reference faster than a joint's URDF speed limit on a plant with the robot's rules
+    (``rig.safety``): its speed rule would stop the runs; a :class:`PlanWarning`."""
+    if rig.safety is None:
+        return
+    n = int(min(20_000, max(2, round(c.duration / c.dt) + 1)))
+    _, v, _ = ref.sample(np.linspace(0.0, c.duration, n))
+    peak = np.max(np.abs(v), axis=0)
+    over = np.flatnonzero(peak > robot.velocity_limit)
+    if not over.size:
+        return
+    i = int(over[np.argmax(peak[over] / robot.velocity_limit[over])])
+    warnings.warn(
+        PlanWarning(
+            f"{where}: robot {r.source!r}: its reference asks {peak[i]:.3g} rad/s of "
+            f"{robot.joint_names[i]!r}, whose speed limit is {robot.velocity_limit[i]:.4g} "
+            f"rad/s: on plant.preset = {r.plant.get('preset')!r} the robot's speed rule "
+            "stops such runs (a slower path: a longer reference.segment)"
+        ),
         stacklevel=3,
     )
 
