@@ -6,6 +6,7 @@ One test per finding of an adversarial pass (A to E); each fails if its fix is r
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 import signal
 import socket
@@ -197,8 +198,15 @@ def test_b_a_server_that_is_not_a_dask_scheduler_is_a_clear_error_within_the_tim
 def test_c_a_deeply_nested_toml_file_is_a_campaign_error(tmp_path):
     path = tmp_path / "deep.toml"
     path.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
-    with pytest.raises(CampaignError, match=rf"{path}: arrays or tables nested too deeply"):
-        load_campaign(path)
+    # no garbage collection near the recursion limit: a finalizer of an earlier test's
+    # object run there would itself overflow (an "unraisable" error pytest reports here)
+    gc.collect()
+    gc.disable()
+    try:
+        with pytest.raises(CampaignError, match=rf"{path}: arrays or tables nested too deeply"):
+            load_campaign(path)
+    finally:
+        gc.enable()
 
 
 # ------------------------------------------------------------------ D: ignored values
