@@ -483,24 +483,94 @@ def main() -> int:
     ap.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
     ap.add_argument("--markdown", help="also write the table as Markdown to this file")
     ap.add_argument("--from-json", help="print the table of an earlier run's JSON (no timing)")
+    ap.add_argument(
+        "--doc", help="also replace the summary and table block of this doc (docs/performance.md)"
+    )
     args = ap.parse_args()
     if args.from_json:
-        return report(json.loads(Path(args.from_json).read_text()), args.markdown)
-    results: dict = {"machine": machine(), "command": " ".join(sys.argv)}
+        return report(json.loads(Path(args.from_json).read_text()), args.markdown, args.doc)
+    command = "python benchmarks/run.py" + "".join(
+        f" {a}" for a in sys.argv[1:] if not a.startswith("--doc") and a != args.doc
+    )
+    results: dict = {
+        "machine": machine(),
+        "command": command,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
     results["loops"] = bench_loops()
     results["paper_case"] = bench_paper_case()
     results["reproduce"] = bench_reproduce()
     results["plain_python"] = bench_plain_python()
     if not args.quick:
         results["studies"] = bench_studies(args.scale)
+    results["machine"]["load_average_1min_at_end"] = os.getloadavg()[0]
     Path(args.out).write_text(json.dumps(results, indent=1, default=float) + "\n")
-    report(results, args.markdown)
+    report(results, args.markdown, args.doc)
     print(f"wrote {args.out}")
     return 0
 
 
-def report(results: dict, markdown: str | None) -> int:
-    """Print the table (and write it as Markdown)."""
+BEGIN, END = "<!-- benchmarks/run.py: begin -->", "<!-- benchmarks/run.py: end -->"
+
+
+def summary(results: dict) -> str:
+    """The run's verdict in words, from the same rows as the table (so the two agree)."""
+    targets = [r for r in rows(results) if r[4]]
+    met = [r for r in targets if r[5] == "yes"]
+    missed = [r for r in targets if r[5] != "yes"]
+
+    def say(r):
+        return f"{r[0].strip()}: {r[3] or r[1]} (target {r[4]})"
+
+    text = f"**{len(met)} of the {len(targets)} speed targets are met in this run.**"
+    if met:
+        text += " Met: " + "; ".join(say(r) for r in met) + "."
+    if missed:
+        text += " Not met: " + "; ".join(say(r) for r in missed) + "."
+    same = rows(results)[-1]
+    text += (
+        " Every fast path gives the same numbers as its reference path: "
+        + ("yes" if same[5] == "yes" else "**NO**")
+        + f" ({same[0].removeprefix('same numbers: ')})."
+    )
+    m = results["machine"]
+    p = m["packages"]
+    text += (
+        f"\n\nOne run of `{results.get('command', 'benchmarks/run.py')}`"
+        f"{' on ' + results['date'] if results.get('date') else ''}: {m['cpus']} cpus, "
+        f"load {m['load_average_1min_at_start']:.2f} at its start"
+        + (
+            f" and {m['load_average_1min_at_end']:.2f} at its end"
+            if "load_average_1min_at_end" in m
+            else ""
+        )
+        + f", Python {m['python']}, "
+        f"pin {p['pin']}, numpy {p['numpy']}, numba {p['numba']}, MuJoCo {p['mujoco']}; "
+        f"the compiled plant step {results['loops'].get('compiled_step', 'absent')}."
+    )
+    return text
+
+
+def markdown_table(results: dict) -> str:
+    head = ("measure", "ftc_pin", "baseline (same run)", "ratio", "target", "met")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(x) for x in row) + " |" for row in rows(results)]
+    return "\n".join(lines)
+
+
+def write_doc(results: dict, doc: str) -> None:
+    """Replace the block between BEGIN and END in ``doc`` by the summary and the table."""
+    path = Path(doc)
+    text = path.read_text()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{doc}: no {BEGIN} ... {END} block to replace")
+    a, b = text.index(BEGIN) + len(BEGIN), text.index(END)
+    block = f"\n{summary(results)}\n\n{markdown_table(results)}\n"
+    path.write_text(text[:a] + block + text[b:])
+
+
+def report(results: dict, markdown: str | None, doc: str | None = None) -> int:
+    """Print the table (and write it as Markdown, and into a doc's block)."""
     table = rows(results)
     head = ("measure", "ftc_pin", "baseline (same run)", "ratio", "target", "met")
     widths = [max(len(str(x[i])) for x in (head, *table)) for i in range(6)]
@@ -514,10 +584,12 @@ def report(results: dict, markdown: str | None) -> int:
         f"pin {m['packages']['pin']}, numpy {m['packages']['numpy']}, numba "
         f"{m['packages']['numba']}, mujoco {m['packages']['mujoco']}"
     )
+    print("\n" + summary(results))
     if markdown:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(str(x) for x in row) + " |" for row in table]
-        Path(markdown).write_text("\n".join(lines) + "\n")
+        Path(markdown).write_text(markdown_table(results) + "\n")
+    if doc:
+        write_doc(results, doc)
+        print(f"wrote the summary and the table into {doc}")
     return 0
 
 
