@@ -400,7 +400,9 @@ def test_a_path_faster_than_the_speed_limits_on_the_robots_rules_is_warned_of():
     d = _panda_campaign({"preset": "faithful"}, [PID])
     d["robots"][0]["reference"]["segment"] = 0.6
     d["campaign"]["duration"] = 3.0
-    with pytest.warns(PlanWarning, match=r"asks \S+ rad/s of 'panda_joint\d', whose speed limit"):
+    with pytest.warns(
+        PlanWarning, match=r"asks \S+ rad/s of .panda_joint\d., and the robot.s speed rule"
+    ):
         campaign_from_dict(d).check()
     d["robots"][0]["plant"] = {"preset": "franka_like"}  # no robot rules: no warning
     with warnings.catch_warnings():

@@ -2,9 +2,11 @@
 
 ``x @ x < bound2`` was the test (also False for NaN); on 7 numbers numpy's dot costs
 more than a microsecond a call, and the loop makes three a period. These kernels
-compute the same sum of squares as a scalar loop (:mod:`ftc_pin._jit`): they may
-round it differently in the last place, which only moves the guard's threshold
-by as much; nothing they decide is recorded.
+compute the same sum of squares as a scalar loop (:mod:`ftc_pin._jit`). They may
+round it differently from numpy's dot in the last place, which moves the guard's
+threshold (a speed of 1e6 rad/s, a position of 1e6 rad, a torque of 1e12 N m) by as
+much: a run whose state crossed it within that rounding could be stopped one period
+apart. No run of the tests, the benchmark or the campaigns comes near it.
 """
 
 from __future__ import annotations

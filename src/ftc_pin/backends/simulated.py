@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._guards import both_below
+from .._guards import below, both_below
 from ..disturbances import Disturbance
 from ..exceptions import DivergenceError, FaultError, FtcPinError, GainError
 from ..faults.actuator import ActuatorFault
@@ -301,7 +301,7 @@ class SimulatedRobot(RobotBackend):
         q, v = self.engine.advance(tk, self._q, v, tau_a, self.dt, lock)
         if not both_below(q, self._qmax2, v, self._vmax2):  # also False for NaN
             names = self.joint_names
-            if not v @ v < self._vmax2:
+            if not below(v, self._vmax2):  # the guard's own test: the same verdict
                 raise DivergenceError.first(names, k + 1, tk + self.dt, "v", v, self._vmax)
             raise DivergenceError.first(names, k + 1, tk + self.dt, "q", q, 1e6)
         self._q, self._v, self._k = q, v, k + 1

@@ -2,9 +2,12 @@
 //
 // The same operations, in the same order, as PinocchioEngine._advance_fused and the
 // kernels of ftc_pin/plant/integrators.py (joint_input, stage_input, _combine, _euler),
-// with Pinocchio's own ABA (the instantiation the pin wheel ships, libpinocchio_default),
-// so that a period is one call from Python instead of four ABA calls and four kernel
-// calls. tests/test_native.py holds the two paths equal bit for bit.
+// with the ABA that pinocchio.aba runs: the explicit instantiation for
+// Eigen::Ref<const VectorXd> arguments in the pin wheel's libpinocchio_default, declared
+// extern by PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION (every call below passes Refs, so no
+// copy of ABA is compiled here; tests/test_native.py checks the symbol is imported). A
+// period is one call from Python instead of four ABA calls and four kernel calls.
+// tests/test_native.py holds the two paths equal bit for bit.
 //
 // Built by CMakeLists.txt at install against the pin wheel's headers and libraries
 // (and cmeel-eigen's headers); ftc_pin/plant/native.py loads it, or says why not.
@@ -71,7 +74,12 @@ class FusedStep {
   void advance(const Model& model, Data& data, CRefV q0, CRefV v0, CRefV tau, double dt,
                RefV q_out, RefV v_out) const {
     const Eigen::Index n = n_;
-    if (model.nq != n || model.nv != n) check("the model's nq and nv", model.nv, n);
+    check("the model's nq", model.nq, n);
+    check("the model's nv", model.nv, n);
+    // a data of this model (pinocchio's own asserts are off in a release build)
+    if (static_cast<Eigen::Index>(data.joints.size()) != model.njoints ||
+        data.ddq.size() != model.nv || data.M.rows() != model.nv)
+      throw std::invalid_argument("ftc_pin.plant._native: the data is not the model's");
     check("q", q0.size(), n);
     check("v", v0.size(), n);
     check("tau", tau.size(), n);
@@ -79,10 +87,14 @@ class FusedStep {
     check("v_out", v_out.size(), n);
     Vec q = q0, v = v0, u(n), q2(n), v2(n), q3(n), v3(n), q4(n), v4(n), a1(n), a2(n), a3(n);
     const double h = dt / substeps_;
-    const auto local = pinocchio::Convention::LOCAL;
+    // the wheel's instantiation: ABA on Eigen::Ref<const VectorXd>, LOCAL convention
+    const auto aba = [&model, &data](const Vec& qq, const Vec& vv, const Vec& uu) -> const Vec& {
+      const Eigen::Ref<const Vec> rq(qq), rv(vv), ru(uu);
+      return pinocchio::aba(model, data, rq, rv, ru, pinocchio::Convention::LOCAL);
+    };
     for (int s = 0; s < substeps_; ++s) {
       for (Eigen::Index i = 0; i < n; ++i) u[i] = input(tau, i, v[i]);
-      a1 = pinocchio::aba(model, data, q, v, u, local);
+      a1 = aba(q, v, u);
       if (!rk4_) {
         for (Eigen::Index i = 0; i < n; ++i) {  // semi-implicit Euler (integrators._euler)
           v2[i] = v[i] + h * a1[i];
@@ -98,19 +110,19 @@ class FusedStep {
         v2[i] = v[i] + h2 * a1[i];
         u[i] = input(tau, i, v2[i]);
       }
-      a2 = pinocchio::aba(model, data, q2, v2, u, local);
+      a2 = aba(q2, v2, u);
       for (Eigen::Index i = 0; i < n; ++i) {
         q3[i] = q[i] + h2 * v2[i];
         v3[i] = v[i] + h2 * a2[i];
         u[i] = input(tau, i, v3[i]);
       }
-      a3 = pinocchio::aba(model, data, q3, v3, u, local);
+      a3 = aba(q3, v3, u);
       for (Eigen::Index i = 0; i < n; ++i) {
         q4[i] = q[i] + h * v3[i];
         v4[i] = v[i] + h * a3[i];
         u[i] = input(tau, i, v4[i]);
       }
-      const Vec& a4 = pinocchio::aba(model, data, q4, v4, u, local);
+      const Vec& a4 = aba(q4, v4, u);  // data.ddq: no ABA after it
       const double h6 = h / 6.0;
       for (Eigen::Index i = 0; i < n; ++i) {  // integrators._combine
         const double qn = q[i] + h6 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);

@@ -45,6 +45,8 @@ __all__ = [
     "check_substeps",
 ]
 
+_F8 = np.dtype(np.float64)
+
 #: engine names that :func:`ftc_pin.simulate` accepts
 ENGINES = ("pinocchio", "mujoco")
 
@@ -178,9 +180,13 @@ class PinocchioEngine(Engine):
         self._damping = np.ascontiguousarray(robot.damping, dtype=float)
         self._coulomb = np.ascontiguousarray(robot.coulomb_friction, dtype=float)
         self._buf = [np.empty(robot.nv) for _ in range(7)]
-        #: whether the compiled step (:mod:`ftc_pin.plant.native`) runs the fused path
+        #: whether the compiled step (:mod:`ftc_pin.plant.native`) may run the fused path
+        #: (False: the Python path, the reference)
         self.native = bool(native.AVAILABLE and self._fused and robot.model.nq == robot.nv)
         self._native = None
+        # what the compiled step was made for: another substeps or integrator set later
+        # takes the Python path, which reads them at every call
+        self._native_for = (self.substeps, integrator)
         if self.native:
             self._native = native.FusedStep(
                 robot.nv, self.substeps, integrator == "rk4", self._amp,
@@ -255,10 +261,16 @@ class PinocchioEngine(Engine):
         model, data = self._model, self._data
         amp, d, c, fr = self._amp, self._damping, self._coulomb, self._friction
         sig, hs = self._sig, self._has_sig
-        if self.native:
-            q_out = np.empty_like(q)
-            v_out = np.empty_like(v)
-            self._native.advance(model, data, q, v, tau, dt, q_out, v_out)
+        step = self._native
+        if (
+            self.native
+            and step is not None
+            and q.dtype == v.dtype == tau.dtype == _F8  # what the compiled step takes
+            and (self.substeps, self.integrator) == self._native_for
+        ):
+            n = q.shape[0]
+            q_out, v_out = np.empty(n), np.empty(n)
+            step.advance(model, data, q, v, tau, dt, q_out, v_out)
             return q_out, v_out
         u, q2, v2, q3, v3, q4, v4 = self._buf
         aba = pin.aba

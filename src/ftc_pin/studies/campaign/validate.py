@@ -262,21 +262,23 @@ def check_window(c: Any, where: str, r: Any, ref: Reference) -> None:
 def check_speed(c: Any, where: str, r: Any, ref: Reference, robot: Any, rig: Any) -> None:
     """A reference faster than a joint's URDF speed limit on a plant with the robot's rules
     (``rig.safety``): its speed rule would stop the runs; a :class:`PlanWarning`."""
-    if rig.safety is None:
+    fraction = None if rig.safety is None else rig.safety.velocity_fraction
+    if fraction is None:
         return
+    limit = fraction * robot.velocity_limit  # where the robot's speed rule stops a run
     n = int(min(20_000, max(2, round(c.duration / c.dt) + 1)))
     _, v, _ = ref.sample(np.linspace(0.0, c.duration, n))
     peak = np.max(np.abs(v), axis=0)
-    over = np.flatnonzero(peak > robot.velocity_limit)
+    over = np.flatnonzero(peak > limit)
     if not over.size:
         return
-    i = int(over[np.argmax(peak[over] / robot.velocity_limit[over])])
+    i = int(over[np.argmax(peak[over] / limit[over])])
     warnings.warn(
         PlanWarning(
             f"{where}: robot {r.source!r}: its reference asks {peak[i]:.3g} rad/s of "
-            f"{robot.joint_names[i]!r}, whose speed limit is {robot.velocity_limit[i]:.4g} "
-            f"rad/s: on plant.preset = {r.plant.get('preset')!r} the robot's speed rule "
-            "stops such runs (a slower path: a longer reference.segment)"
+            f"{robot.joint_names[i]!r}, and the robot's speed rule on plant.preset = "
+            f"{r.plant.get('preset')!r} stops a run above {limit[i]:.4g} rad/s "
+            f"({fraction:g} of its limit): a slower path (a longer reference.segment)"
         ),
         stacklevel=3,
     )
