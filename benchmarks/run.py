@@ -304,7 +304,7 @@ def bench_paper_case(duration: float = 20.0) -> dict:
         "ratio": t_ftc / t_hand,
         "python_step_s": t_py,
         "python_step_ratio": t_py / t_hand,
-        "compiled_equals_python": bool(np.array_equal(res.q, res_py.q)),
+        "compiled_equals_python": _digest(res) == _digest(res_py),
         "max_abs_q_difference_rad": float(diff.max()),
         "agree_to_1e-9_rad_until_s": float(res.t[first[0]]) if first.size else duration,
     }
