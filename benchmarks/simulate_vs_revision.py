@@ -75,14 +75,38 @@ print(json.dumps(out))
 """
 
 
-def run_version(src: Path) -> dict:
+#: an editable install (scikit-build-core's) maps ``ftc_pin`` to this tree by a finder at
+#: the front of ``sys.meta_path``, ahead of PYTHONPATH: the revision's run removes it
+NO_EDITABLE = """
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if not type(f).__module__.startswith("_editable")]
+"""
+
+WHICH = """
+import ftc_pin
+try:
+    from ftc_pin.plant import native
+    _step = native.STATUS
+except ImportError:
+    _step = "none (no compiled step in this tree)"
+print(json.dumps({"ftc_pin": ftc_pin.__file__, "compiled_step": _step}))
+"""
+
+
+def run_version(src: Path, editable: bool) -> tuple[dict, dict]:
+    """The scenarios' times and digests with ``src`` first on the path, and what ran."""
     env = {**os.environ, "PYTHONPATH": str(src)}
+    code = ("" if editable else NO_EDITABLE) + SCENARIOS + WHICH
     done = subprocess.run(
-        [sys.executable, "-c", SCENARIOS], capture_output=True, text=True, env=env, cwd=src.parent
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=src.parent
     )
     if done.returncode != 0:
         raise SystemExit(f"the run with {src} failed:\n{done.stderr[-2000:]}")
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    lines = done.stdout.strip().splitlines()
+    which = json.loads(lines[-1])
+    if not Path(which["ftc_pin"]).resolve().is_relative_to(src.resolve()):
+        raise SystemExit(f"the run meant for {src} imported {which['ftc_pin']}")
+    return json.loads(lines[-2]), which
 
 
 def main() -> None:
@@ -99,9 +123,14 @@ def main() -> None:
         )
         try:
             best: dict[str, dict[str, dict]] = {"revision": {}, "this tree": {}}
+            ran: dict[str, dict] = {}
             for _ in range(args.rounds):
-                for label, src in (("revision", wt / "src"), ("this tree", ROOT / "src")):
-                    for name, r in run_version(src).items():
+                for label, src, editable in (
+                    ("revision", wt / "src", False),
+                    ("this tree", ROOT / "src", True),
+                ):
+                    runs, ran[label] = run_version(src, editable)
+                    for name, r in runs.items():
                         old = best[label].get(name)
                         if old is None or r["s"] < old["s"]:
                             best[label][name] = r
@@ -113,6 +142,8 @@ def main() -> None:
             )
     rows = {}
     print(f"simulate(): this tree against {args.rev}, fastest of {args.rounds} x 3 runs each")
+    for label, which in ran.items():
+        print(f"  {label}: {which['ftc_pin']}; compiled plant step {which['compiled_step']}")
     print("| run | revision [us/step] | this tree [us/step] | ratio | same bytes |")
     print("|---|---|---|---|---|")
     for name, old in best["revision"].items():
@@ -130,7 +161,7 @@ def main() -> None:
             f"{'yes' if same else 'NO'} |"
         )
     Path(__file__).with_name("simulate_vs_revision.json").write_text(
-        json.dumps({"rev": args.rev, "rounds": args.rounds, "runs": rows}, indent=1)
+        json.dumps({"rev": args.rev, "rounds": args.rounds, "ran": ran, "runs": rows}, indent=1)
     )
 
 
