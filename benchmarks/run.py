@@ -520,7 +520,10 @@ def summary(results: dict) -> str:
     missed = [r for r in targets if r[5] != "yes"]
 
     def say(r):
-        return f"{r[0].strip()}: {r[3] or r[1]} (target {r[4]})"
+        value = r[3] or r[1]
+        if value.endswith(")"):  # "1.94x (97% of the ceiling)"
+            return f"{r[0].strip()}: {value[:-1]}; target {r[4]})"
+        return f"{r[0].strip()}: {value} (target {r[4]})"
 
     text = f"**{len(met)} of the {len(targets)} speed targets are met in this run.**"
     if met:
