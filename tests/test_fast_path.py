@@ -16,7 +16,7 @@ import os
 import pickle
 import subprocess
 import sys
-import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -301,36 +301,8 @@ def test_stages_take_one_value_for_every_joint():
     assert same(Quantisation(np.array(0.3)).step(0.0, u, u)[0], np.round(u / 0.3) * 0.3)
 
 
-RUN = textwrap.dedent(
-    """
-    import hashlib, json
-    from ftc_pin import AdaptiveDSMC, LossOfEffectiveness, Step, load_robot, simulate
-    from ftc_pin import SinusoidalVelocityDisturbance, _jit
-    from ftc_pin.active import ObserverCompensated
-    from ftc_pin.plant import PlantChange, franka_like, make_plant, payload_at
-    from ftc_pin.references import MinimumJerkPath
-    from ftc_pin.studies.panda import PANDA_WAYPOINTS
-
-    panda = load_robot("panda")
-    pre = franka_like(seed=4)
-    ref = MinimumJerkPath(PANDA_WAYPOINTS, 0.4)
-    q0, v0, _ = ref.evaluate(0.0)
-    ctrl = ObserverCompensated(
-        AdaptiveDSMC.for_robot(panda, pre.dt, law="per_joint"), 30.0, drive=pre.actuators
-    )
-    res = simulate(
-        panda, ctrl, ref, duration=0.12, dt=pre.dt, q0=q0, v0=v0,
-        plant=payload_at(panda, "panda_link7", 1.5), actuators=pre.actuators,
-        sensors=pre.sensors, disturbance=SinusoidalVelocityDisturbance(0.2),
-        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(0.05), factor=0.6)],
-        progress=False,
-    )
-    h = hashlib.sha256()
-    for name in ("q", "v", "q_meas", "v_meas", "tau_cmd", "tau_applied", "saturated"):
-        h.update(getattr(res, name).tobytes())
-    print(json.dumps({"backend": _jit.BACKEND, "digest": h.hexdigest()}))
-    """
-)
+#: one realistic run in a fresh process (its docstring says what it prints)
+RUN = str(Path(__file__).with_name("realistic_run.py"))
 
 
 def test_a_realistic_run_is_the_same_with_and_without_numba(compiled):
@@ -339,7 +311,7 @@ def test_a_realistic_run_is_the_same_with_and_without_numba(compiled):
     for disable in ("0", "1"):
         env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
         done = subprocess.run(
-            [sys.executable, "-c", RUN], env=env, capture_output=True, text=True, timeout=300
+            [sys.executable, RUN], env=env, capture_output=True, text=True, timeout=300
         )
         assert done.returncode == 0, done.stderr
         got = json.loads(done.stdout.strip().splitlines()[-1])

@@ -13,7 +13,6 @@ import os
 import shutil
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -200,46 +199,8 @@ def test_wrong_sizes_are_refused_with_a_message_not_a_crash():
             step.advance(*bad)
 
 
-RUN = textwrap.dedent(
-    """
-    import hashlib, json
-    import numpy as np
-    from ftc_pin import AdaptiveDSMC, LossOfEffectiveness, SinusoidalVelocityDisturbance, Step
-    from ftc_pin import load_robot, simulate
-    from ftc_pin.active import ObserverCompensated
-    from ftc_pin.plant import franka_like, native, payload_at
-    from ftc_pin.references import MinimumJerkPath
-    from ftc_pin.studies.panda import PANDA_WAYPOINTS
-    from ftc_pin.plant.engine import PinocchioEngine
-
-    used = []
-    fused = PinocchioEngine._advance_fused
-    def spy(self, *args):
-        used.append(self.native and self._native is not None)
-        return fused(self, *args)
-    PinocchioEngine._advance_fused = spy
-
-    panda = load_robot("panda")
-    pre = franka_like(seed=3)
-    ref = MinimumJerkPath(PANDA_WAYPOINTS, 1.0)
-    q0, v0, _ = ref.evaluate(0.0)
-    ctrl = ObserverCompensated(
-        AdaptiveDSMC.for_robot(panda, pre.dt, law="per_joint"), 30.0, drive=pre.actuators
-    )
-    res = simulate(
-        panda, ctrl, ref, duration=0.15, dt=pre.dt, q0=q0, v0=v0,
-        plant=payload_at(panda, "panda_link7", 1.5), actuators=pre.actuators,
-        sensors=pre.sensors, disturbance=SinusoidalVelocityDisturbance(0.2),
-        faults=[LossOfEffectiveness("panda_joint2", schedule=Step(0.05), factor=0.6)],
-        progress=False,
-    )
-    h = hashlib.sha256()
-    for name in ("q", "v", "q_meas", "v_meas", "tau_cmd", "tau_applied", "saturated"):
-        h.update(getattr(res, name).tobytes())
-    print(json.dumps({"native": native.AVAILABLE, "status": native.STATUS,
-                      "compiled_steps": sum(used), "steps": len(used), "digest": h.hexdigest()}))
-    """
-)
+#: one realistic run in a fresh process (its docstring says what it prints)
+RUN = str(Path(__file__).with_name("realistic_run.py"))
 
 
 @needs_native
@@ -249,7 +210,7 @@ def test_a_realistic_run_is_the_same_with_the_compiled_step_off():
     for flag in ("1", "0"):
         env = {**os.environ, "FTC_PIN_NATIVE": flag}
         done = subprocess.run(
-            [sys.executable, "-c", RUN], env=env, capture_output=True, text=True, timeout=300
+            [sys.executable, RUN], env=env, capture_output=True, text=True, timeout=300
         )
         assert done.returncode == 0, done.stderr
         got = json.loads(done.stdout.strip().splitlines()[-1])
