@@ -1,21 +1,32 @@
-"""The diagnosis as it stands, on the benchmark's faithful Panda: false alarms and detections
-under the robot's rules and the model mismatch (issue 18, item 6: a measurement, not a fix).
+"""The diagnosis on the benchmark's faithful Panda: false alarms and detections under the
+robot's rules and the model mismatch (issue 18, item 6), for two residuals judged on the
+same runs.
 
-The residual is the one of ``docs/diagnosis.md`` (momentum observer K_O = 50 /s, two
-post-filter stages at 50 /s, the nominal drive and sensor models, no payload model:
-the payload changes from run to run). Thresholds are calibrated, by the "max" method
-with a 1.5 margin, on healthy runs of the benchmark's *training* rig (its path,
+- ``fixed``: the residual of ``docs/diagnosis.md`` (momentum observer K_O = 50 /s, two
+  post-filter stages at 50 /s, the nominal drive and sensor models, no payload model:
+  the payload changes from run to run); thresholds by the "max" method with a 1.5
+  margin, the first 0.1 s of each run left out.
+- ``learned``: the same residual with the model's error learned online
+  (``ftc_pin.diagnosis.Learning()``: a payload on the hand's body, a friction and an
+  offset per joint, by a Kalman filter) and the innovation judged; margin 2, the first
+  0.5 s left out. These settings (the process noise 3e-6, the margin, the start-up)
+  were chosen on development runs disjoint from everything judged here (paths 4-6,
+  seeds from 5000, spreads from 6000), the calibration runs below included.
+
+Thresholds are calibrated on healthy runs of the benchmark's *training* rig (its path,
 payload, spread), then judged on the *test* rigs:
 
 - false alarms over ``--hours`` of healthy operation on the test paths, payloads,
   link spreads and noise seeds (every event of a healthy run is a false alarm);
 - on the benchmark's recoverable test faults: the detection delay (first event
-  after the onset) and the isolation (that event names the faulted joint).
+  after the onset) and the isolation (that event names the faulted joint); a fault
+  counts as *above threshold* when the torque it removes, (1 - e) |tau_cmd| over the
+  50 ms after its onset, exceeds that residual's threshold on its joint.
 
 Every run uses the benchmark's tuned CTC-PID (``benchmark-out/presets.json``, or its
 ``for_robot`` design without it), the controller the diagnosis observes.
 
-    python scripts/diagnosis_mismatch.py                 # about 15 min on 2 cores
+    python scripts/diagnosis_mismatch.py                 # about 25 min on 2 cores
     python scripts/diagnosis_mismatch.py --hours 0.05 --faults 6   # a smoke run
     python scripts/diagnosis_mismatch.py --know friction,filter --hours 0.1
 
@@ -33,7 +44,7 @@ calibration included:
   lag that the plant's friction does not have).
 
 Neither the payload (it changes from run to run) nor the 0.2 sin(q') disturbance
-is known in any variant.
+is known in any variant; the ``learned`` residual learns what it can of them.
 
 It prints its figures; nothing is written to the docs.
 """
@@ -50,7 +61,13 @@ import numpy as np
 
 from ftc_pin import SigmoidFriction
 from ftc_pin.analysis.feasibility import check_feasible
-from ftc_pin.diagnosis import ResidualSettings, calibrate_thresholds, diagnose, replay
+from ftc_pin.diagnosis import (
+    Learning,
+    ResidualSettings,
+    calibrate_thresholds,
+    diagnose,
+    replay,
+)
 from ftc_pin.diagnosis import metrics as dm
 from ftc_pin.sim.loop import simulate
 from ftc_pin.studies.benchmark.cases import (
@@ -67,7 +84,11 @@ from ftc_pin.studies.runner import run_all
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLER = "CTC-PID"
-SKIP = 0.1
+#: per residual: what it learns, the thresholds' margin, the start-up left out [s]
+VARIANTS = {
+    "fixed": (None, 1.5, 0.1),
+    "learned": (Learning(), 2.0, 0.5),
+}
 
 
 def _params(path: Path = ROOT / "benchmark-out" / "presets.json") -> dict:
@@ -79,9 +100,14 @@ def _params(path: Path = ROOT / "benchmark-out" / "presets.json") -> dict:
     return {}
 
 
-def _settings(rig) -> ResidualSettings:
+def _settings(rig, variant: str) -> ResidualSettings:
     return ResidualSettings(
-        gain=50.0, filter_gain=50.0, filter_stages=2, drive=rig.actuators, sensors=rig.sensors
+        gain=50.0,
+        filter_gain=50.0,
+        filter_stages=2,
+        drive=rig.actuators,
+        sensors=rig.sensors,
+        learn=VARIANTS[variant][0],
     )
 
 
@@ -124,28 +150,39 @@ def _observed_torque(res, know: frozenset) -> np.ndarray:
     return tau
 
 
-def run_calibration(args: tuple) -> np.ndarray:
+def run_calibration(args: tuple) -> dict[str, np.ndarray]:
     case, params, know = args
     res, rig = _run(case, params)
     tau = _observed_torque(res, know)
-    return replay(model_of("panda"), DT, res.q_meas, res.v_meas, tau, _settings(rig))["residual"]
+    panda = model_of("panda")
+    return {
+        v: replay(panda, DT, res.q_meas, res.v_meas, tau, _settings(rig, v))["residual"]
+        for v in VARIANTS
+    }
 
 
 def run_judged(args: tuple) -> dict:
     case, params, thresholds, know = args
     res, rig = _run(case, params)
-    th = replace(thresholds, settings=_settings(rig))  # the same drive and sensor models
     if know:
         res = replace(res, tau_cmd=_observed_torque(res, know))
-    d = diagnose(res, None, th)
-    return {
+    out = {
         "case": case.label,
         "joint": case.joint,
         "onset": case.onset,
         "stopped": res.stopped,
-        "time": float(res.t[-1] - SKIP),
-        "events": [(ev.time, tuple(ev.joints)) for ev in d.events],
+        "duration": float(res.t[-1]),
     }
+    if case.joint is not None:  # the torque the fault removes, over 50 ms from its onset
+        k = int(round(case.onset / DT))
+        out["removed"] = float(
+            (1 - case.factor) * np.abs(res.tau_cmd[k : k + 50, case.joint]).mean()
+        )
+    for v, th in thresholds.items():
+        th = replace(th, settings=_settings(rig, v))  # the same drive and sensor models
+        d = diagnose(res, None, th)
+        out[v] = [(ev.time, tuple(ev.joints)) for ev in d.events]
+    return out
 
 
 def main() -> None:
@@ -175,12 +212,19 @@ def main() -> None:
     train = next(c for c in cases("panda", "faithful", "train") if c.joint is None)
     cal = [(replace(train, seed=1 + i), params, know) for i in range(a.calibration_runs)]
     runs = [r for _, r in run_all(run_calibration, cal, workers=a.workers, progress=False)]
-    settings = _settings(train.rig())
-    th = calibrate_thresholds(
-        runs, 1.0, DT, margin=1.5, persistence=5, skip=SKIP, settings=settings
-    )
-    print("thresholds [N m]:", np.round(th.array(), 4))
-    n = max(1, math.ceil(a.hours * 3600 / (DURATION - SKIP)))
+    thresholds = {}
+    for v, (_, margin, skip) in VARIANTS.items():
+        thresholds[v] = calibrate_thresholds(
+            [r[v] for r in runs],
+            1.0,
+            DT,
+            margin=margin,
+            persistence=5,
+            skip=skip,
+            settings=_settings(train.rig(), v),
+        )
+        print(f"{v}: thresholds [N m]:", np.round(thresholds[v].array(), 4))
+    n = max(1, math.ceil(a.hours * 3600 / (DURATION - VARIANTS["fixed"][2])))
     healthy = [
         Case(
             "panda",
@@ -206,33 +250,56 @@ def main() -> None:
         ).recoverable:
             faults.append(c)
     faults = faults[: a.faults] if a.faults else faults
-    items = [(c, params, th, know) for c in healthy + faults]
+    items = [(c, params, thresholds, know) for c in healthy + faults]
     rows = [r for _, r in run_all(run_judged, items, workers=a.workers, desc="diagnosis")]
     hv = [r for r in rows if r["joint"] is None]
     fv = [r for r in rows if r["joint"] is not None]
-    alarms = sum(len(r["events"]) for r in hv)
-    hours = sum(r["time"] for r in hv) / 3600
-    runs_alarmed = sum(bool(r["events"]) for r in hv)
-    print(
-        f"healthy: {len(hv)} runs, {hours:.2f} h, {alarms} false alarms in {runs_alarmed} runs "
-        f"({dm.false_alarms_per_hour(alarms, hours * 3600):.3g} per hour; "
-        f"{sum(r['stopped'] for r in hv)} runs stopped by the robot's rules)"
-    )
-    delays, right, early = [], 0, 0
-    for r in fv:
-        before = [e for e in r["events"] if e[0] < r["onset"]]
-        after = [e for e in r["events"] if e[0] >= r["onset"]]
-        early += bool(before)
-        if after:
-            delays.append(after[0][0] - r["onset"])
-            right += r["joint"] in after[0][1]
-    d = np.array(delays)
-    print(
-        f"faults: {len(fv)} recoverable; detected {len(d)}; first event on the right joint "
-        f"{right}; alarms before the onset in {early}; delay median "
-        f"{np.median(d) * 1e3 if d.size else math.nan:.1f} ms, within 50 ms "
-        f"{int((d <= 0.05).sum())}, worst {d.max() * 1e3 if d.size else math.nan:.1f} ms"
-    )
+    print(f"{sum(r['stopped'] for r in hv)} healthy runs stopped by the robot's rules")
+    table = [
+        "| residual | thresholds [N m], joints 1-7 | false alarms (runs with one) | detected "
+        "| within 50 ms | right joint first | median delay | above threshold: within 50 ms "
+        "and right joint first |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for v, th in thresholds.items():
+        skip = VARIANTS[v][2]
+        alarms = sum(len(r[v]) for r in hv)
+        hours = sum(r["duration"] - skip for r in hv) / 3600
+        alarmed = sum(bool(r[v]) for r in hv)
+        delays, right, early, above, above_ok = [], 0, 0, 0, 0
+        h = th.array()
+        for r in fv:
+            before = [e for e in r[v] if e[0] < r["onset"]]
+            after = [e for e in r[v] if e[0] >= r["onset"]]
+            early += bool(before)
+            ok = False
+            if after:
+                delays.append(after[0][0] - r["onset"])
+                hit = r["joint"] in after[0][1]
+                right += hit
+                ok = hit and delays[-1] <= 0.05
+            if r["removed"] > h[r["joint"]]:
+                above += 1
+                above_ok += ok
+        d = np.array(delays)
+        med = np.median(d) * 1e3 if d.size else math.nan
+        print(
+            f"{v}: healthy: {len(hv)} runs, {hours:.2f} h, {alarms} false alarms in {alarmed} "
+            f"runs ({dm.false_alarms_per_hour(alarms, hours * 3600):.3g} per hour)"
+        )
+        print(
+            f"{v}: faults: {len(fv)} recoverable; detected {len(d)}; first event on the right "
+            f"joint {right}; alarms before the onset in {early}; delay median {med:.1f} ms, "
+            f"within 50 ms {int((d <= 0.05).sum())}, worst "
+            f"{d.max() * 1e3 if d.size else math.nan:.1f} ms; {above} remove more than the "
+            f"threshold, of which {above_ok} detected within 50 ms on the right joint first"
+        )
+        table.append(
+            f"| {v} | {', '.join(f'{x:.3g}' for x in h)} | {alarms} ({alarmed} of {len(hv)}) "
+            f"in {hours:.2f} h | {len(d)}/{len(fv)} | {int((d <= 0.05).sum())} | {right} | "
+            f"{med:.0f} ms | {above_ok} of {above} |"
+        )
+    print("\n".join(table))
 
 
 if __name__ == "__main__":

@@ -6,8 +6,11 @@ The data flow, one module per stage:
   (:class:`MomentumObserver`), from the measured state and the commanded torque;
 - :mod:`~ftc_pin.diagnosis.payload`: what an unmodelled payload adds to the
   residual, linear in its ten inertial parameters, and their least-squares fit;
+- :mod:`~ftc_pin.diagnosis.learning`: the model's error learned online (a
+  payload, friction, an offset per joint) by a Kalman filter
+  (:class:`Learning`, :class:`OnlineModel`);
 - :mod:`~ftc_pin.diagnosis.residual`: observer -> post-filter -> payload
-  compensation (:class:`ResidualGenerator`, :class:`ResidualSettings`);
+  compensation -> learned model (:class:`ResidualGenerator`, :class:`ResidualSettings`);
 - :mod:`~ftc_pin.diagnosis.thresholds`: per-joint thresholds from healthy runs;
 - :mod:`~ftc_pin.diagnosis.estimate`: the loss of effectiveness by least
   squares with its standard error, and the fault's kind;
@@ -19,6 +22,7 @@ The data flow, one module per stage:
 
 from .detect import Detection, DetectorSettings, Diagnoser, Diagnosis, diagnose
 from .estimate import KINDS, FaultFit, fit_fault, loe_estimate, sliding_loe_estimate
+from .learning import Learning, OnlineModel
 from .observer import MomentumObserver, SensorMatch, observer_gain, step_response
 from .payload import PayloadObserver, PayloadRegressor, fit_payload, payload_parameters
 from .residual import LowPass, ResidualGenerator, ResidualSettings, filter_response, replay
@@ -31,8 +35,10 @@ __all__ = [
     "Diagnoser",
     "Diagnosis",
     "FaultFit",
+    "Learning",
     "LowPass",
     "MomentumObserver",
+    "OnlineModel",
     "PayloadObserver",
     "PayloadRegressor",
     "ResidualGenerator",

@@ -15,7 +15,12 @@
    r~ = LP(r) - LP(Phi) pi. By linearity this is LP of the residual of an
    observer whose model carries the payload, which is how it is computed
    (one observer, no regressor); while pi is unknown, Phi is computed and
-   filtered for :func:`~ftc_pin.diagnosis.payload.fit_payload`.
+   filtered for :func:`~ftc_pin.diagnosis.payload.fit_payload`;
+4. with ``learn`` (:class:`~ftc_pin.diagnosis.learning.Learning`), the
+   model's error learned online (a payload, friction, a slowly varying
+   offset per joint) by :class:`~ftc_pin.diagnosis.learning.OnlineModel`:
+   the residual is then its innovation r~_k - A_k theta_{k-1}, until
+   :meth:`ResidualGenerator.freeze` stops the learning.
 
 Because the post-filter is linear and time-invariant, a loss of
 effectiveness e still gives r~ = (e - 1) LP(tau_f) exactly (after the onset
@@ -32,6 +37,7 @@ from ..exceptions import GainError
 from ..plant.actuators import Actuators
 from ..plant.sensors import Sensors
 from ..robot.model import Robot
+from .learning import Learning, OnlineModel
 from .observer import MomentumObserver, SensorMatch, observer_gain
 from .payload import N_PARAMS, PayloadObserver
 
@@ -135,6 +141,9 @@ class ResidualSettings:
             set, for :func:`~ftc_pin.diagnosis.payload.fit_payload`).
         sensors: the velocity measurement whose lag the observer matches
             (:class:`~ftc_pin.diagnosis.observer.SensorMatch`), or None.
+        learn: what to learn online (:class:`~ftc_pin.diagnosis.learning.Learning`),
+            or None: the residual is then r~ itself. A learned payload sits on
+            the body of ``payload_joint``, the last joint's when that is None.
     """
 
     gain: float | tuple[float, ...] = 50.0
@@ -144,6 +153,7 @@ class ResidualSettings:
     payload_joint: int | str | None = None
     payload: tuple[float, ...] | None = None
     sensors: Sensors | None = None
+    learn: Learning | None = None
 
     def __post_init__(self) -> None:
         if not np.ndim(self.gain) == 0:
@@ -160,6 +170,8 @@ class ResidualSettings:
             raise GainError("drive", self.drive, "None or an ftc_pin.plant.Actuators")
         if self.sensors is not None and not isinstance(self.sensors, Sensors):
             raise GainError("sensors", self.sensors, "None or an ftc_pin.plant.Sensors")
+        if self.learn is not None and not isinstance(self.learn, Learning):
+            raise GainError("learn", self.learn, "None or an ftc_pin.diagnosis.Learning")
         if self.payload is not None:
             pi = tuple(float(x) for x in self.payload)
             if len(pi) != N_PARAMS or not np.all(np.isfinite(pi)):
@@ -190,7 +202,10 @@ class ResidualGenerator:
         regressor: the filtered torque regressor LP(tau_f) [N m]: with a loss of
             effectiveness e, r~ = (e - 1) regressor.
         phi: the filtered payload regressor LP(Phi) (nv x 10) while the
-            payload is unknown (for fitting it), else None.
+            payload is unknown (for fitting it or learning it), else None.
+        filtered: r~ before the learned model is subtracted (= ``residual``
+            without ``learn``) [N m].
+        learner: the :class:`~ftc_pin.diagnosis.learning.OnlineModel`, or None.
     """
 
     def __init__(self, robot: Robot, dt: float, settings: ResidualSettings | None = None) -> None:
@@ -204,13 +219,26 @@ class ResidualGenerator:
             robot, dt, s.gain, drive=s.drive, payload=carried, sensors=s.sensors
         )
         self.gain = observer_gain(robot, s.gain)
+        learn_payload = s.learn is not None and s.learn.payload
         self._payload = (
             None
-            if s.payload_joint is None or self._pi is not None
+            if (s.payload_joint is None and not learn_payload) or self._pi is not None
             else PayloadObserver(robot, dt, s.gain, s.payload_joint, sensors=s.sensors)
         )
         self._lp = LowPass(dt, s.filter_gain, s.filter_stages)  # r and tau_f together
         self._lp_phi = LowPass(dt, s.filter_gain, s.filter_stages)
+        self.learner = (
+            None
+            if s.learn is None
+            else OnlineModel(
+                robot.nv,
+                N_PARAMS if self._payload is not None and learn_payload else 0,
+                s.learn,
+                dt,
+                self.gain,
+                LowPass(dt, s.filter_gain, s.filter_stages),
+            )
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -221,8 +249,11 @@ class ResidualGenerator:
             self._payload.reset()
         self._lp.reset()
         self._lp_phi.reset()
+        if self.learner is not None:
+            self.learner.reset()
         self.raw = np.zeros(n)
         self.residual = np.zeros(n)
+        self.filtered = np.zeros(n)
         self.regressor = np.zeros(n)
         self.phi: np.ndarray | None = None
 
@@ -236,9 +267,18 @@ class ResidualGenerator:
         self.raw = self.observer.update(q, v, tau_cmd, check=check)
         both = self._lp.update(np.stack((self.raw, self.observer.filtered_torque)))
         self.residual, self.regressor = both[0], both[1]
+        self.filtered = self.residual
         if self._payload is not None:
             self.phi = self._lp_phi.update(self._payload.update(q, v))
+        if self.learner is not None:
+            phi = self.phi if self.learner.n_payload else None
+            self.residual = self.learner.update(self.filtered, phi, v)
         return self.residual.copy()
+
+    def freeze(self) -> None:
+        """Stop learning the model's error (a detected fault is not learned as model)."""
+        if self.learner is not None:
+            self.learner.freeze()
 
 
 def replay(
@@ -258,18 +298,21 @@ def replay(
         settings: :class:`ResidualSettings`.
 
     Returns:
-        ``"raw"``, ``"residual"``, ``"regressor"`` (each (N, nv)) and, with a
-        payload model whose parameters are not given, ``"phi"`` (N, nv, 10).
+        ``"raw"``, ``"residual"``, ``"regressor"``, ``"filtered"`` (each
+        (N, nv); ``"filtered"`` is r~ before a learned model is subtracted)
+        and, with a payload model whose parameters are not given, ``"phi"``
+        (N, nv, 10).
     """
     gen = ResidualGenerator(robot, dt, settings)
     q, v, tau_cmd = (np.asarray(x, dtype=float) for x in (q, v, tau_cmd))
     N, n = q.shape
-    out = {k: np.empty((N, n)) for k in ("raw", "residual", "regressor")}
+    out = {k: np.empty((N, n)) for k in ("raw", "residual", "regressor", "filtered")}
     phi = np.empty((N, n, N_PARAMS)) if gen._payload is not None else None
     for k in range(N):
         out["residual"][k] = gen.update(q[k], v[k], tau_cmd[k], check=False)
         out["raw"][k] = gen.raw
         out["regressor"][k] = gen.regressor
+        out["filtered"][k] = gen.filtered
         if phi is not None:
             phi[k] = gen.phi
     if phi is not None:

@@ -1,0 +1,196 @@
+"""The residual's online learning (ftc_pin.diagnosis.learning): the Kalman filter's
+mathematics, its basis, freezing, validation, and one closed-loop detection under
+a payload and friction the model lacks."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+import ftc_pin
+from ftc_pin.diagnosis import (
+    Diagnoser,
+    Learning,
+    LowPass,
+    OnlineModel,
+    ResidualSettings,
+    calibrate_thresholds,
+    diagnose,
+    filter_response,
+    replay,
+)
+from ftc_pin.diagnosis import metrics as dm
+from ftc_pin.exceptions import GainError
+from ftc_pin.plant.model import payload_at
+from ftc_pin.studies.panda import PANDA_WAYPOINTS
+
+DT = 1e-3
+N = 7
+
+
+def _model(learning: Learning, gain: float = 50.0, stages: int = 2) -> OnlineModel:
+    return OnlineModel(N, 0, learning, DT, np.full(N, gain), LowPass(DT, 50.0, stages))
+
+
+def _speeds(steps: int, rng: np.random.Generator) -> np.ndarray:
+    t = np.arange(steps) * DT
+    f = rng.uniform(0.5, 2.0, N)
+    return 0.8 * np.sin(2 * np.pi * f * t[:, None] + rng.uniform(0, 6, N))
+
+
+def _filtered_basis(model: OnlineModel, v: np.ndarray) -> np.ndarray:
+    """The basis through the observer's response and the post-filter, by filter_response."""
+    b = np.array([model.basis(x) for x in v])  # (steps, nv, 3)
+    return filter_response(b, DT, 50.0, 50.0, 2, None)
+
+
+def test_basis_runs_through_the_observer_response_and_the_post_filter(rng):
+    """r~ = F(b) theta exactly: the innovation is then r~ - F(b) theta_{k-1}, checked
+    against the basis filtered independently by filter_response."""
+    m = _model(Learning(process_noise=1e-30, initial_variance=1e-30))  # theta stays 0
+    v = _speeds(300, rng)
+    fb = _filtered_basis(m, v)
+    theta = rng.normal(size=(N, 3))
+    r = np.einsum("kij,ij->ki", fb, theta)
+    e = np.array([m.update(r[k], None, v[k]) for k in range(len(v))])
+    assert np.allclose(e, r, atol=1e-12)  # theta ~ 0: the innovation is r~ itself
+    got = m._A.reshape(N, N, 3)[np.arange(N), np.arange(N)]  # each joint's own block
+    assert np.allclose(got, fb[-1], atol=1e-12)
+
+
+def test_kalman_filter_without_drift_is_ridge_regression(rng):
+    """With q -> 0 the random-walk filter is recursive least squares: theta_N is the
+    ridge solution (sum A^T R^-1 A + P0^-1)^-1 sum A^T R^-1 r~."""
+    s = Learning(process_noise=1e-30, measurement_noise=0.1, initial_variance=2.0)
+    m = _model(s)
+    v = _speeds(400, rng)
+    fb = _filtered_basis(m, v)
+    theta = rng.normal(size=(N, 3))
+    r = np.einsum("kij,ij->ki", fb, theta) + 0.1 * rng.normal(size=(len(v), N))
+    for k in range(len(v)):
+        m.update(r[k], None, v[k])
+    p = 3 * N
+    lhs = np.eye(p) / 2.0
+    rhs = np.zeros(p)
+    for k in range(len(v)):
+        A = np.zeros((N, p))
+        for i in range(N):
+            A[i, 3 * i : 3 * i + 3] = fb[k, i]
+        lhs += A.T @ A / 0.01
+        rhs += A.T @ r[k] / 0.01
+    assert np.allclose(m.theta, np.linalg.solve(lhs, rhs), rtol=1e-6, atol=1e-8)
+
+
+def test_one_update_is_the_textbook_random_walk_kalman_step(rng):
+    s = Learning(process_noise=0.03, measurement_noise=0.2, initial_variance=0.5)
+    m = _model(s)
+    v = _speeds(2, rng)
+    m.update(np.zeros(N), None, v[0])  # A = 0 (the filtered basis starts at 0): P = P0 + q
+    P = np.eye(3 * N) * (0.5 + 0.03)
+    r = rng.normal(size=N)
+    e = m.update(r, None, v[1])
+    A = m._A.copy()
+    assert np.allclose(e, r)  # theta was 0
+    S = A @ P @ A.T + 0.04 * np.eye(N)
+    K = P @ A.T @ np.linalg.inv(S)
+    assert np.allclose(m.theta, K @ r, atol=1e-12)
+    assert np.allclose(m._P, (np.eye(3 * N) - K @ A) @ P + 0.03 * np.eye(3 * N), atol=1e-12)
+
+
+def test_a_step_shows_whole_in_the_innovation_and_freezing_keeps_theta(rng):
+    v = _speeds(600, rng)
+    a, b = _model(Learning()), _model(Learning())
+    r = 0.3 * np.sin(np.arange(len(v)) * DT)[:, None] * np.ones(N)
+    step = np.zeros(N)
+    step[2] = 0.7
+    for k in range(400):
+        assert np.array_equal(a.update(r[k], None, v[k]), b.update(r[k], None, v[k]))
+    ea = a.update(r[400] + step, None, v[400])
+    eb = b.update(r[400], None, v[400])
+    # the same theta_{k-1}: the innovations differ by the step, exactly
+    assert np.allclose(ea - eb, step, atol=1e-15)
+    a.freeze()
+    theta = a.theta.copy()
+    for k in range(401, 420):
+        e = a.update(r[k] + step, None, v[k])
+        assert np.array_equal(a.theta, theta)
+        assert np.allclose(e, r[k] + step - a._A @ theta, atol=1e-15)
+    a.reset()
+    assert not a.frozen and not a.theta.any()
+
+
+def test_learning_settings_are_checked_and_pickle():
+    for key, bad in (
+        ("friction_speed", 0.0),
+        ("process_noise", -1.0),
+        ("measurement_noise", float("nan")),
+        ("initial_variance", "big"),
+        ("payload", 1),
+    ):
+        with pytest.raises(GainError, match=f"learning.{key}"):
+            Learning(**{key: bad})
+    with pytest.raises(GainError, match="learn"):
+        ResidualSettings(learn="yes")  # type: ignore[arg-type]
+    s = ResidualSettings(learn=Learning(friction_speed=0.2))
+    assert pickle.loads(pickle.dumps(s)) == s
+    try:
+        Learning(process_noise=0)
+    except GainError as exc:
+        again = pickle.loads(pickle.dumps(exc))
+        assert str(again) == str(exc)
+
+
+@pytest.fixture(scope="module")
+def mismatched(panda):
+    """A Panda carrying 1.2 kg the model lacks, with the identified friction, under a CTC-PD."""
+    plant = payload_at(panda, "panda_link7", 1.2, com=(0.0, 0.0, 0.1))
+    ref = ftc_pin.MinimumJerkPath(PANDA_WAYPOINTS, 1.0)
+    q0, v0, _ = ref.evaluate(0.0)
+
+    def run(faults=()):
+        ctrl = ftc_pin.ComputedTorquePD(panda, ftc_pin.CTCGains(400.0, 40.0), DT)
+        return ftc_pin.simulate(
+            panda,
+            ctrl,
+            ref,
+            duration=2.5,
+            dt=DT,
+            q0=q0,
+            v0=v0,
+            plant=plant,
+            disturbance=ftc_pin.SigmoidFriction.panda(),
+            faults=faults,
+            progress=False,
+        )
+
+    return run
+
+
+def test_learned_residual_detects_a_loss_the_fixed_one_hides(panda, mismatched):
+    healthy = mismatched()
+    fixed = ResidualSettings(50.0, 50.0, 2)
+    learned = ResidualSettings(50.0, 50.0, 2, learn=Learning())
+    k0 = 500
+    r_fixed = replay(panda, DT, healthy.q, healthy.v, healthy.tau_cmd, fixed)["residual"]
+    out = replay(panda, DT, healthy.q, healthy.v, healthy.tau_cmd, learned)
+    assert np.array_equal(out["filtered"], r_fixed)  # learning only subtracts
+    # the payload and the friction: N m in the fixed residual, learned away
+    assert np.abs(r_fixed[k0:]).max() > 1.0
+    assert (
+        np.abs(out["residual"][k0:]).max(axis=0) < 0.05 * np.abs(r_fixed[k0:]).max(axis=0)
+    ).all()
+    th = calibrate_thresholds([out["residual"]], 1.0, DT, margin=2.0, skip=0.5, settings=learned)
+    fault = ftc_pin.LossOfEffectiveness("panda_joint4", ftc_pin.Step(1.5), factor=0.6)
+    res = mismatched((fault,))
+    d = diagnose(res, None, th)
+    ev = d.events[0]
+    assert ev.joints == (3,) and 0.0 <= dm.detection_delay(ev.time, 1.5) < 0.05
+    # the detector froze the learning at its first firing
+    diag = Diagnoser(panda, DT, th)
+    for k in range(res.t.size):
+        diag.update(res.q[k], res.v[k], res.tau_cmd[k])
+        if diag.events or diag._pending:
+            break
+    assert diag.generator.learner is not None and diag.generator.learner.frozen
