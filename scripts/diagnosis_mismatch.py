@@ -202,7 +202,18 @@ def main() -> None:
         default=ROOT / "benchmark-out" / "presets.json",
         help="the benchmark's tuned presets (the controller's; default: benchmark-out's)",
     )
+    ap.add_argument(
+        "--figure",
+        type=Path,
+        default=None,
+        help="draw both residuals on one healthy test run and one test fault into this PNG",
+    )
+    ap.add_argument(
+        "--figure-only", action="store_true", help="with --figure: calibrate, draw, stop"
+    )
     a = ap.parse_args()
+    if a.figure_only and a.figure is None:
+        ap.error("--figure-only needs --figure PATH")
     know = frozenset(k for k in a.know.split(",") if k)
     if not know <= set(KNOWN):
         ap.error(f"--know: {sorted(know - set(KNOWN))} not one of {', '.join(KNOWN)}")
@@ -225,30 +236,12 @@ def main() -> None:
         )
         print(f"{v}: thresholds [N m]:", np.round(thresholds[v].array(), 4))
     n = max(1, math.ceil(a.hours * 3600 / (DURATION - VARIANTS["fixed"][2])))
-    healthy = [
-        Case(
-            "panda",
-            "faithful",
-            None,
-            1.0,
-            0.0,
-            2000 + i,
-            "test",
-            TEST_PATHS[i % 3],
-            (i // 3) % len(PAYLOADS["test"]),
-            3000 + i,
-        )  # fmt: skip
-        for i in range(n)
-    ]
-    faults = []
-    for c in cases("panda", "faithful", "test"):
-        if c.joint is None:
-            continue
-        rig = c.rig()
-        if check_feasible(
-            rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance
-        ).recoverable:
-            faults.append(c)
+    if a.figure is not None:
+        figure(a.figure, thresholds, params, know)
+        if a.figure_only:
+            return
+    healthy = [_healthy_case(i) for i in range(n)]
+    faults = _recoverable_faults()
     faults = faults[: a.faults] if a.faults else faults
     items = [(c, params, thresholds, know) for c in healthy + faults]
     rows = [r for _, r in run_all(run_judged, items, workers=a.workers, desc="diagnosis")]
@@ -300,6 +293,83 @@ def main() -> None:
             f"{med:.0f} ms | {above_ok} of {above} |"
         )
     print("\n".join(table))
+
+
+def _recoverable_faults() -> list[Case]:
+    """The benchmark's test faults that the true arm can recover (its feasibility oracle)."""
+    out = []
+    for c in cases("panda", "faithful", "test"):
+        if c.joint is None:
+            continue
+        rig = c.rig()
+        if check_feasible(
+            rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance
+        ).recoverable:
+            out.append(c)
+    return out
+
+
+def _healthy_case(i: int) -> Case:
+    return Case(
+        "panda",
+        "faithful",
+        None,
+        1.0,
+        0.0,
+        2000 + i,
+        "test",
+        TEST_PATHS[i % 3],
+        (i // 3) % len(PAYLOADS["test"]),
+        3000 + i,
+    )  # fmt: skip
+
+
+def figure(path: Path, thresholds: dict, params: dict, know: frozenset) -> None:
+    """|r| / h per joint, fixed against learned, on the first healthy test run and on the
+    first recoverable test fault on joint 4 (the elbow)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fault = next(c for c in _recoverable_faults() if c.joint == 3)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey=True)
+    for row, case in enumerate((_healthy_case(0), fault)):
+        res, rig = _run(case, params)
+        if know:
+            res = replace(res, tau_cmd=_observed_torque(res, know))
+        for col, (v, th) in enumerate(thresholds.items()):
+            d = diagnose(res, None, replace(th, settings=_settings(rig, v)))
+            ax = axes[row, col]
+            for j in range(d.residual.shape[1]):
+                ax.semilogy(d.t, np.abs(d.normalised[:, j]) + 1e-4, lw=0.8, label=f"joint {j + 1}")
+            ax.axhline(1.0, color="k", lw=1.0, ls="--")
+            ax.axvspan(0, VARIANTS[v][2], color="0.9")
+            if case.joint is not None:
+                ax.axvline(case.onset, color="r", lw=1.0)
+            for ev in d.events:
+                ax.plot(ev.time, 1.0, "kv")
+            what = (
+                "healthy"
+                if case.joint is None
+                else f"joint 4 keeps {case.factor:g} at {case.onset:g} s"
+            )
+            ax.set_title(f"{v}: {what}, {len(d.events)} event(s)", fontsize=9)
+            ax.set_ylim(1e-3, 1e3)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("|residual| / threshold")
+    axes[0, 1].legend(fontsize=7, ncol=2, loc="upper right")
+    fig.suptitle(
+        "Faithful Panda with the benchmark's mismatch: the fixed residual and the learned "
+        "innovation (grey: disarmed; red: onset; triangles: events)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"figure: {path}")
 
 
 if __name__ == "__main__":

@@ -121,6 +121,38 @@ def test_a_step_shows_whole_in_the_innovation_and_freezing_keeps_theta(rng):
     assert not a.frozen and not a.theta.any()
 
 
+def test_freezing_joints_holds_them_and_the_payload(rng):
+    """freeze(joints): those joints' terms and a payload's held; the others learned by
+    the filter restricted to them."""
+    s = Learning()
+    m = OnlineModel(N, 10, s, DT, np.full(N, 50.0), LowPass(DT, 50.0, 2))
+    v = _speeds(300, rng)
+    phi = rng.normal(size=(300, N, 10)) * 0.1
+    r = 0.2 * np.sin(np.arange(300) * DT * 5.0)[:, None] * np.ones(N)
+    for k in range(200):
+        m.update(r[k], phi[k], v[k])
+    m.freeze([2])
+    held = np.zeros(m.size, dtype=bool)
+    held[:10] = True
+    held[10 + 6 : 10 + 9] = True
+    assert np.array_equal(m.learning, ~held)
+    P = m._P.copy()
+    before = m.theta.copy()
+    e = m.update(r[200], phi[200], v[200])
+    A = m._A.copy()
+    assert np.allclose(e, r[200] - A @ before, atol=1e-15)
+    assert np.array_equal(m.theta[held], before[held])
+    free = np.flatnonzero(~held)
+    Pf = P[np.ix_(free, free)]
+    Af = A[:, free]
+    K = Pf @ Af.T @ np.linalg.inv(Af @ Pf @ Af.T + s.measurement_noise**2 * np.eye(N))
+    assert np.allclose(m.theta[free], before[free] + K @ e, atol=1e-12)
+    m.freeze()  # everything
+    theta = m.theta.copy()
+    m.update(r[201], phi[201], v[201])
+    assert np.array_equal(m.theta, theta) and not m.learning.any()
+
+
 def test_learning_settings_are_checked_and_pickle():
     for key, bad in (
         ("friction_speed", 0.0),
@@ -193,4 +225,9 @@ def test_learned_residual_detects_a_loss_the_fixed_one_hides(panda, mismatched):
         diag.update(res.q[k], res.v[k], res.tau_cmd[k])
         if diag.events or diag._pending:
             break
-    assert diag.generator.learner is not None and diag.generator.learner.frozen
+    learner = diag.generator.learner
+    assert learner is not None and learner.frozen
+    held = np.zeros(learner.size, dtype=bool)
+    held[:10] = True  # the payload's parameters
+    held[10 + 9 : 10 + 12] = True  # joint 4's terms
+    assert np.array_equal(learner.learning, ~held)  # the other joints go on learning

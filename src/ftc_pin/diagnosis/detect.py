@@ -20,11 +20,12 @@ per-joint thresholds h (:func:`calibrate_thresholds`): z_i = r~_i / h_i.
   model's payload sensitivity and subtracted (``payload.py``). With
   ``ResidualSettings.learn``, a payload that changes from run to run, the
   friction and a slowly varying offset per joint are learned online
-  (``learning.py``), and the detector reads the innovation; the first
-  firing stops the learning. Limits: a model error of none of these shapes
-  (wrong link masses, without learning) still shows on the joints it loads
-  and can be blamed on them; the thresholds, calibrated on healthy runs with
-  that error present, are what keeps it from firing.
+  (``learning.py``), and the detector reads the innovation; a firing stops
+  the learning of the payload and of the firing joints' terms. Limits: a
+  model error of none of these shapes (wrong link masses, without learning)
+  still shows on the joints it loads and can be blamed on them; the
+  thresholds, calibrated on healthy runs with that error present, are what
+  keeps it from firing.
 - **Estimation and kind**: ``decision_window`` after the detection, each
   isolated joint's window is fitted (:func:`~ftc_pin.diagnosis.estimate.fit_fault`)
   with regressors that start at the onset, located as the change point that
@@ -215,7 +216,7 @@ class Diagnoser:
         if fire.any():
             joints = tuple(int(i) for i in np.flatnonzero(fire))
             self.latched |= fire
-            self.generator.freeze()  # a learned model stops learning: the fault is not model
+            self.generator.freeze(joints)  # the fault is not learned as model
             self._pending.append((self._k, joints))
         done = []
         while self._pending and self._k - self._pending[0][0] >= self._nd:

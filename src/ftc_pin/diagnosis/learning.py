@@ -27,10 +27,14 @@ theta_{k-1}, the part of r~ the model learned up to the previous sample does
 not predict. A loss of effectiveness from period k0 adds (e - 1) LP(tau_f)
 to r~, a step of the joint's size that the filter follows only at the rate
 its gain allows: the innovation jumps with it. Detection then stops the
-learning (:meth:`OnlineModel.freeze`), so that the fault is not learned as
-model: from there on the residual is r~ - A_k theta_frozen, which after the
-onset is (e - 1) LP(tau_f) plus the model's remaining error, what
-:func:`~ftc_pin.diagnosis.estimate.fit_fault` assumes.
+learning of what the fault could be mistaken for (:meth:`OnlineModel.freeze`:
+the payload's parameters, shared by every joint, and the firing joints' own),
+so that the fault is not learned as model. From there on the faulted
+joint's residual is r~ - A_k theta_frozen,
+which after the onset is (e - 1) LP(tau_f) plus the model's remaining error,
+what :func:`~ftc_pin.diagnosis.estimate.fit_fault` assumes. The other joints go
+on learning their own terms (the filter restricted to the free parameters),
+so that they do not fire for the model error a frozen term no longer follows.
 
 Limits: a fault that grows no faster than the filter learns (a slow ramp)
 is learned as model, not detected; the filter needs the first part of a run
@@ -42,6 +46,7 @@ detector reading it is armed after that (the thresholds' ``skip``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,7 +119,8 @@ class OnlineModel:
     Attributes:
         theta: the parameters learned so far: the payload's first, then per
             joint (constant, Coulomb-like, viscous).
-        frozen: whether learning has stopped (:meth:`freeze`).
+        frozen: whether some learning has stopped (:meth:`freeze`).
+        learning: per parameter, whether it is still learned.
     """
 
     def __init__(
@@ -141,10 +147,26 @@ class OnlineModel:
         self._f = np.zeros((self.nv, N_BASIS))
         self._b_prev: np.ndarray | None = None
         self._lp.reset()
+        self.learning = np.ones(n, dtype=bool)
+        self._free: np.ndarray | None = None  # None: every parameter is learned
         self.frozen = False
 
-    def freeze(self) -> None:
-        """Stop learning: theta stays as it is (a detected fault is not learned as model)."""
+    def freeze(self, joints: Sequence[int] | None = None) -> None:
+        """Stop learning what a fault on ``joints`` could be mistaken for (module docstring).
+
+        The payload's parameters and those of ``joints`` (every parameter with
+        None) stay as they are; the other joints' go on being learned.
+        """
+        mask = np.zeros(self.size, dtype=bool)
+        mask[: self.n_payload] = True
+        if joints is None:
+            mask[:] = True
+        else:
+            for i in joints:
+                lo = self.n_payload + N_BASIS * int(i)
+                mask[lo : lo + N_BASIS] = True
+        self.learning &= ~mask
+        self._free = np.flatnonzero(self.learning)
         self.frozen = True
 
     def basis(self, v: np.ndarray) -> np.ndarray:
@@ -168,10 +190,21 @@ class OnlineModel:
             A[:, : self.n_payload] = phi
         A[self._block] = self._lp.update(self._f).ravel()
         e = residual - A @ self.theta
-        if not self.frozen:
+        free = self._free
+        if free is None:
             PA = self._P @ A.T
             gain = np.linalg.solve(A @ PA + self._R, PA.T).T
             self.theta = self.theta + gain @ e
             self._P = self._P - gain @ PA.T
             self._P[np.diag_indices_from(self._P)] += self._Q
+        elif free.size:  # the filter over the free parameters, the others held as known
+            Af = A[:, free]
+            block = np.ix_(free, free)
+            P = self._P[block]
+            PA = P @ Af.T
+            gain = np.linalg.solve(Af @ PA + self._R, PA.T).T
+            self.theta[free] += gain @ e
+            P = P - gain @ PA.T
+            P[np.diag_indices_from(P)] += self._Q
+            self._P[block] = P
         return e

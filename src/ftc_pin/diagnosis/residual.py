@@ -19,8 +19,9 @@
 4. with ``learn`` (:class:`~ftc_pin.diagnosis.learning.Learning`), the
    model's error learned online (a payload, friction, a slowly varying
    offset per joint) by :class:`~ftc_pin.diagnosis.learning.OnlineModel`:
-   the residual is then its innovation r~_k - A_k theta_{k-1}, until
-   :meth:`ResidualGenerator.freeze` stops the learning.
+   the residual is then its innovation r~_k - A_k theta_{k-1};
+   :meth:`ResidualGenerator.freeze` stops the learning of what a detected
+   fault could be mistaken for.
 
 Because the post-filter is linear and time-invariant, a loss of
 effectiveness e still gives r~ = (e - 1) LP(tau_f) exactly (after the onset
@@ -29,6 +30,7 @@ transient), and a payload Phi pi.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -275,10 +277,14 @@ class ResidualGenerator:
             self.residual = self.learner.update(self.filtered, phi, v)
         return self.residual.copy()
 
-    def freeze(self) -> None:
-        """Stop learning the model's error (a detected fault is not learned as model)."""
+    def freeze(self, joints: Sequence[int] | None = None) -> None:
+        """Stop learning what a fault on ``joints`` (all: None) could be mistaken for.
+
+        See :meth:`~ftc_pin.diagnosis.learning.OnlineModel.freeze`; without
+        ``learn``, nothing happens.
+        """
         if self.learner is not None:
-            self.learner.freeze()
+            self.learner.freeze(joints)
 
 
 def replay(
