@@ -19,9 +19,13 @@ payload, spread), then judged on the *test* rigs:
 - false alarms over ``--hours`` of healthy operation on the test paths, payloads,
   link spreads and noise seeds (every event of a healthy run is a false alarm);
 - on the benchmark's recoverable test faults: the detection delay (first event
-  after the onset) and the isolation (that event names the faulted joint); a fault
-  counts as *above threshold* when the torque it removes, (1 - e) |tau_cmd| over the
-  50 ms after its onset, exceeds that residual's threshold on its joint.
+  after the onset) and the isolation (that event names the faulted joint); "both"
+  counts the faults whose first event after the onset names the faulted joint within
+  50 ms. A fault counts as *above its threshold* when the command it removes,
+  (1 - e) |tau_cmd| over the 50 ms after its onset, exceeds that residual's threshold
+  on its joint; the two residuals' thresholds differ, so these are different subsets
+  of the faults ("both" compares them on the same faults). "Detected" and the median
+  delay count a first event on any joint.
 
 Every run uses the benchmark's tuned CTC-PID (``benchmark-out/presets.json``, or its
 ``for_robot`` design without it), the controller the diagnosis observes.
@@ -164,8 +168,6 @@ def run_calibration(args: tuple) -> dict[str, np.ndarray]:
 def run_judged(args: tuple) -> dict:
     case, params, thresholds, know = args
     res, rig = _run(case, params)
-    if know:
-        res = replace(res, tau_cmd=_observed_torque(res, know))
     out = {
         "case": case.label,
         "joint": case.joint,
@@ -173,11 +175,13 @@ def run_judged(args: tuple) -> dict:
         "stopped": res.stopped,
         "duration": float(res.t[-1]),
     }
-    if case.joint is not None:  # the torque the fault removes, over 50 ms from its onset
-        k = int(round(case.onset / DT))
+    if case.joint is not None:  # the command the fault removes, over 50 ms from its onset
+        k, w = int(round(case.onset / DT)), int(round(0.05 / DT))
         out["removed"] = float(
-            (1 - case.factor) * np.abs(res.tau_cmd[k : k + 50, case.joint]).mean()
+            (1 - case.factor) * np.abs(res.tau_cmd[k : k + w, case.joint]).mean()
         )
+    if know:
+        res = replace(res, tau_cmd=_observed_torque(res, know))
     for v, th in thresholds.items():
         th = replace(th, settings=_settings(rig, v))  # the same drive and sensor models
         d = diagnose(res, None, th)
@@ -250,16 +254,16 @@ def main() -> None:
     print(f"{sum(r['stopped'] for r in hv)} healthy runs stopped by the robot's rules")
     table = [
         "| residual | thresholds [N m], joints 1-7 | false alarms (runs with one) | detected "
-        "| within 50 ms | right joint first | median delay | above threshold: within 50 ms "
-        "and right joint first |",
-        "|---|---|---|---|---|---|---|---|",
+        "| within 50 ms | right joint first | both | median delay | above its threshold: "
+        "both |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for v, th in thresholds.items():
         skip = VARIANTS[v][2]
         alarms = sum(len(r[v]) for r in hv)
         hours = sum(r["duration"] - skip for r in hv) / 3600
         alarmed = sum(bool(r[v]) for r in hv)
-        delays, right, early, above, above_ok = [], 0, 0, 0, 0
+        delays, right, early, above, above_ok, both = [], 0, 0, 0, 0, 0
         h = th.array()
         for r in fv:
             before = [e for e in r[v] if e[0] < r["onset"]]
@@ -271,6 +275,7 @@ def main() -> None:
                 hit = r["joint"] in after[0][1]
                 right += hit
                 ok = hit and delays[-1] <= 0.05
+            both += ok
             if r["removed"] > h[r["joint"]]:
                 above += 1
                 above_ok += ok
@@ -282,15 +287,15 @@ def main() -> None:
         )
         print(
             f"{v}: faults: {len(fv)} recoverable; detected {len(d)}; first event on the right "
-            f"joint {right}; alarms before the onset in {early}; delay median {med:.1f} ms, "
-            f"within 50 ms {int((d <= 0.05).sum())}, worst "
+            f"joint {right}, and within 50 ms {both}; alarms before the onset in {early}; "
+            f"delay median {med:.1f} ms, within 50 ms {int((d <= 0.05).sum())}, worst "
             f"{d.max() * 1e3 if d.size else math.nan:.1f} ms; {above} remove more than the "
             f"threshold, of which {above_ok} detected within 50 ms on the right joint first"
         )
         table.append(
             f"| {v} | {', '.join(f'{x:.3g}' for x in h)} | {alarms} ({alarmed} of {len(hv)}) "
             f"in {hours:.2f} h | {len(d)}/{len(fv)} | {int((d <= 0.05).sum())} | {right} | "
-            f"{med:.0f} ms | {above_ok} of {above} |"
+            f"{both} | {med:.0f} ms | {above_ok} of {above} |"
         )
     print("\n".join(table))
 

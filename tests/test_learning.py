@@ -16,6 +16,7 @@ from ftc_pin.diagnosis import (
     LowPass,
     OnlineModel,
     ResidualSettings,
+    SensorMatch,
     calibrate_thresholds,
     diagnose,
     filter_response,
@@ -23,6 +24,7 @@ from ftc_pin.diagnosis import (
 )
 from ftc_pin.diagnosis import metrics as dm
 from ftc_pin.exceptions import GainError
+from ftc_pin.plant import Sensors
 from ftc_pin.plant.model import payload_at
 from ftc_pin.studies.panda import PANDA_WAYPOINTS
 
@@ -40,24 +42,39 @@ def _speeds(steps: int, rng: np.random.Generator) -> np.ndarray:
     return 0.8 * np.sin(2 * np.pi * f * t[:, None] + rng.uniform(0, 6, N))
 
 
-def _filtered_basis(model: OnlineModel, v: np.ndarray) -> np.ndarray:
-    """The basis through the observer's response and the post-filter, by filter_response."""
+def _filtered_basis(model: OnlineModel, v: np.ndarray, sensors=None) -> np.ndarray:
+    """The basis as the observer sees a state term: the trapezoidal mean of b over each
+    period, through the velocity measurement's match, the observer's response and the
+    post-filter (filter_response, fed the matched means as held torques)."""
     b = np.array([model.basis(x) for x in v])  # (steps, nv, 3)
-    return filter_response(b, DT, 50.0, 50.0, 2, None)
+    mean = 0.5 * (b[:-1] + b[1:])  # period j: (b_j + b_{j+1}) / 2
+    if sensors is not None:
+        match = SensorMatch(sensors, DT)  # from the first mean, as PayloadObserver's
+        mean = np.array([match.update(x) for x in mean])
+    held = np.concatenate((mean, mean[-1:]))  # the last row is never used
+    return filter_response(held, DT, 50.0, 50.0, 2, None)
 
 
-def test_basis_runs_through_the_observer_response_and_the_post_filter(rng):
-    """r~ = F(b) theta exactly: the innovation is then r~ - F(b) theta_{k-1}, checked
-    against the basis filtered independently by filter_response."""
-    m = _model(Learning(process_noise=1e-30, initial_variance=1e-30))  # theta stays 0
+@pytest.mark.parametrize(
+    "sensors", [None, Sensors(velocity="finite_difference", velocity_cutoff=20.0)]
+)
+def test_basis_runs_through_the_observer_response_and_the_post_filter(rng, sensors):
+    """r~ = F(b) theta exactly: with theta known, the innovation is zero at every sample."""
+    quiet = Learning(process_noise=1e-30, initial_variance=1e-30)  # theta stays where set
+    m = OnlineModel(
+        N, 0, quiet, DT, np.full(N, 50.0), LowPass(DT, 50.0, 2), SensorMatch(sensors, DT)
+    )
     v = _speeds(300, rng)
-    fb = _filtered_basis(m, v)
+    fb = _filtered_basis(m, v, sensors)
     theta = rng.normal(size=(N, 3))
     r = np.einsum("kij,ij->ki", fb, theta)
+    m.theta = theta.ravel().copy()
     e = np.array([m.update(r[k], None, v[k]) for k in range(len(v))])
-    assert np.allclose(e, r, atol=1e-12)  # theta ~ 0: the innovation is r~ itself
+    assert np.abs(r).max() > 0.1  # a signal, not zeros
+    assert np.allclose(e, 0.0, atol=1e-12)
     got = m._A.reshape(N, N, 3)[np.arange(N), np.arange(N)]  # each joint's own block
     assert np.allclose(got, fb[-1], atol=1e-12)
+    assert not m._A[~np.kron(np.eye(N, dtype=bool), np.ones(3, dtype=bool))].any()
 
 
 def test_kalman_filter_without_drift_is_ridge_regression(rng):
@@ -167,21 +184,22 @@ def test_learning_settings_are_checked_and_pickle():
         ResidualSettings(learn="yes")  # type: ignore[arg-type]
     s = ResidualSettings(learn=Learning(friction_speed=0.2))
     assert pickle.loads(pickle.dumps(s)) == s
-    try:
+    with pytest.raises(GainError) as info:
         Learning(process_noise=0)
-    except GainError as exc:
-        again = pickle.loads(pickle.dumps(exc))
-        assert str(again) == str(exc)
+    again = pickle.loads(pickle.dumps(info.value))
+    assert str(again) == str(info.value)
+    th = calibrate_thresholds([np.ones((50, N))], 1.0, DT, settings=s)
+    assert pickle.loads(pickle.dumps(th)) == th
 
 
 @pytest.fixture(scope="module")
 def mismatched(panda):
-    """A Panda carrying 1.2 kg the model lacks, with the identified friction, under a CTC-PD."""
-    plant = payload_at(panda, "panda_link7", 1.2, com=(0.0, 0.0, 0.1))
+    """A Panda carrying a mass the model lacks, with the identified friction, under a CTC-PD."""
     ref = ftc_pin.MinimumJerkPath(PANDA_WAYPOINTS, 1.0)
     q0, v0, _ = ref.evaluate(0.0)
 
-    def run(faults=()):
+    def run(mass, faults=()):
+        plant = payload_at(panda, "panda_link7", mass, com=(0.0, 0.0, 0.1))
         ctrl = ftc_pin.ComputedTorquePD(panda, ftc_pin.CTCGains(400.0, 40.0), DT)
         return ftc_pin.simulate(
             panda,
@@ -200,8 +218,19 @@ def mismatched(panda):
     return run
 
 
-def test_learned_residual_detects_a_loss_the_fixed_one_hides(panda, mismatched):
-    healthy = mismatched()
+def _first_right(d, joint: int, onset: float) -> bool:
+    """The first event comes after the onset, within 50 ms, and names only ``joint``."""
+    if not d.events:
+        return False
+    ev = d.events[0]
+    return ev.joints == (joint,) and 0.0 <= dm.detection_delay(ev.time, onset) < 0.05
+
+
+def test_learned_residual_detects_a_loss_the_fixed_one_misplaces(panda, mismatched):
+    """Calibrated on a healthy run with 0.8 kg, judged with 1.2 kg: the fixed residual,
+    whose thresholds must pass the whole payload, detects the loss after more than 50 ms
+    (59 ms), the learned one within 50 ms (10 ms), each on the faulted joint first."""
+    healthy = mismatched(0.8)
     fixed = ResidualSettings(50.0, 50.0, 2)
     learned = ResidualSettings(50.0, 50.0, 2, learn=Learning())
     k0 = 500
@@ -210,17 +239,21 @@ def test_learned_residual_detects_a_loss_the_fixed_one_hides(panda, mismatched):
     assert np.array_equal(out["filtered"], r_fixed)  # learning only subtracts
     # the payload and the friction: N m in the fixed residual, learned away
     assert np.abs(r_fixed[k0:]).max() > 1.0
-    assert (
-        np.abs(out["residual"][k0:]).max(axis=0) < 0.05 * np.abs(r_fixed[k0:]).max(axis=0)
-    ).all()
-    th = calibrate_thresholds([out["residual"]], 1.0, DT, margin=2.0, skip=0.5, settings=learned)
+    ratio = np.abs(out["residual"][k0:]).max(axis=0) / np.abs(r_fixed[k0:]).max(axis=0)
+    assert (ratio < 0.05).all()
+    th = {
+        name: calibrate_thresholds([res], 1.0, DT, margin=2.0, skip=0.5, settings=settings)
+        for name, res, settings in (
+            ("fixed", r_fixed, fixed),
+            ("learned", out["residual"], learned),
+        )
+    }
     fault = ftc_pin.LossOfEffectiveness("panda_joint4", ftc_pin.Step(1.5), factor=0.6)
-    res = mismatched((fault,))
-    d = diagnose(res, None, th)
-    ev = d.events[0]
-    assert ev.joints == (3,) and 0.0 <= dm.detection_delay(ev.time, 1.5) < 0.05
+    res = mismatched(1.2, (fault,))
+    assert _first_right(diagnose(res, None, th["learned"]), 3, 1.5)
+    assert not _first_right(diagnose(res, None, th["fixed"]), 3, 1.5)
     # the detector froze the learning at its first firing
-    diag = Diagnoser(panda, DT, th)
+    diag = Diagnoser(panda, DT, th["learned"])
     for k in range(res.t.size):
         diag.update(res.q[k], res.v[k], res.tau_cmd[k])
         if diag.events or diag._pending:

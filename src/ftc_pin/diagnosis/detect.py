@@ -189,7 +189,7 @@ class Diagnoser:
 
     @property
     def residual(self) -> np.ndarray:
-        """The last residual r~ [N m]."""
+        """The last residual r~ [N m] (with learning, its innovation)."""
         return self.generator.residual.copy()
 
     def update(
@@ -343,7 +343,8 @@ class Diagnosis:
 
     Attributes:
         t: sample times [s].
-        residual: r~, the filtered, payload-compensated residual [N m].
+        residual: r~, the filtered, payload-compensated residual [N m] (with
+            learning, its innovation).
         raw: the observer's own residual r [N m].
         regressor: the LOE regressor [N m] (r~ = (e - 1) regressor after a loss).
         normalised: r~ / thresholds [-].

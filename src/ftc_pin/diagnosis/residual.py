@@ -25,7 +25,10 @@
 
 Because the post-filter is linear and time-invariant, a loss of
 effectiveness e still gives r~ = (e - 1) LP(tau_f) exactly (after the onset
-transient), and a payload Phi pi.
+transient), and a payload Phi pi. With ``learn``, the residual is the
+innovation instead, and that holds only after the detection has frozen the
+learning, less what was learned of the fault before it
+(:mod:`~ftc_pin.diagnosis.learning`).
 """
 
 from __future__ import annotations
@@ -145,7 +148,9 @@ class ResidualSettings:
             (:class:`~ftc_pin.diagnosis.observer.SensorMatch`), or None.
         learn: what to learn online (:class:`~ftc_pin.diagnosis.learning.Learning`),
             or None: the residual is then r~ itself. A learned payload sits on
-            the body of ``payload_joint``, the last joint's when that is None.
+            the body of ``payload_joint``, the last joint's when that is None;
+            with ``payload`` given, no payload is learned (only what is left:
+            friction and offsets), whatever ``learn.payload`` says.
     """
 
     gain: float | tuple[float, ...] = 50.0
@@ -200,7 +205,8 @@ class ResidualGenerator:
     Attributes (after each :meth:`update`):
         raw: the observer's residual r_k [N m] (of the model carrying the
             payload, when its parameters are given).
-        residual: the filtered, payload-compensated residual r~_k [N m].
+        residual: the filtered, payload-compensated residual r~_k [N m]; with
+            ``learn``, its innovation r~_k - A_k theta_{k-1}.
         regressor: the filtered torque regressor LP(tau_f) [N m]: with a loss of
             effectiveness e, r~ = (e - 1) regressor.
         phi: the filtered payload regressor LP(Phi) (nv x 10) while the
@@ -239,6 +245,7 @@ class ResidualGenerator:
                 dt,
                 self.gain,
                 LowPass(dt, s.filter_gain, s.filter_stages),
+                SensorMatch(s.sensors, dt),
             )
         )
         self.reset()
@@ -262,7 +269,8 @@ class ResidualGenerator:
     def update(
         self, q: np.ndarray, v: np.ndarray, tau_cmd: np.ndarray, *, check: bool = True
     ) -> np.ndarray:
-        """Take one sample (measured q [rad], v [rad/s], command [N m]); return r~_k (a copy).
+        """Take one sample (measured q [rad], v [rad/s], command [N m]); return r~_k (a copy;
+        with ``learn``, its innovation).
 
         ``check=False`` skips the input checks (for replays of recorded, valid signals).
         """
