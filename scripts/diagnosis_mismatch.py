@@ -30,7 +30,7 @@ payload, spread), then judged on the *test* rigs:
 Every run uses the benchmark's tuned CTC-PID (``benchmark-out/presets.json``, or its
 ``for_robot`` design without it), the controller the diagnosis observes.
 
-    python scripts/diagnosis_mismatch.py                 # about 25 min on 2 cores
+    python scripts/diagnosis_mismatch.py                 # about 50 min on 2 cores (shared)
     python scripts/diagnosis_mismatch.py --hours 0.05 --faults 6   # a smoke run
     python scripts/diagnosis_mismatch.py --know friction,filter --hours 0.1
 
