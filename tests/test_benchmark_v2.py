@@ -32,6 +32,7 @@ from ftc_pin.studies.benchmark.cases import (
     model_of,
     reference_of,
 )
+from ftc_pin.studies.benchmark.families import family
 from ftc_pin.studies.benchmark.page import write_report
 from ftc_pin.studies.benchmark.report import pairwise, summarize
 from ftc_pin.studies.benchmark.tune import FamilyTuning, binding
@@ -264,7 +265,17 @@ def test_a_tuning_stops_on_a_plateau_not_before_its_minimum(tmp_path):
 
 
 def test_a_parameter_at_an_edge_of_its_box_is_reported():
-    assert binding("CTC-PD", {"omega": 6.0, "zeta": 1.0}) == ["omega at 6 (high edge 6)"]
+    lo, hi, _ = family("CTC-PD").space["omega"]
+    assert binding("CTC-PD", {"omega": hi, "zeta": 1.0}) == [
+        f"omega at {hi:.3g} (high edge {hi:g})"
+    ]
+    assert binding("CTC-PD", {"omega": lo * 1.01, "zeta": 2.0}) == [
+        f"omega at {lo * 1.01:.3g} (low edge {lo:g})",
+        "zeta at 2 (high edge 2)",
+    ]
+    # 3 % of the box's log-width from an edge binds; 5 % does not
+    inner = lo * (hi / lo) ** 0.05
+    assert binding("CTC-PD", {"omega": inner, "zeta": 1.0}) == []
     assert binding("CTC-PD", {"omega": 1.0, "zeta": 1.0}) == []
 
 

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from lxml import etree
 
+from .._atomic import write_bytes
 from ..exceptions import ArgumentError, JointNotFoundError, UrdfError
 from ..robot.loading import load_robot
 from ..robot.meshes import MeshResolver
@@ -242,20 +243,10 @@ def _write_atomic(path: Path, data: bytes) -> None:
 
 
 def _write_file(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     with contextlib.suppress(OSError):
         if path.is_file() and path.read_bytes() == data:
             return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    write_bytes(path, data)
 
 
 def _cache_dir() -> Path:

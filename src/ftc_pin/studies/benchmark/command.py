@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..._atomic import replacing, write_text
 from ...argtypes import (
     add_scheduler_arguments,
     out_dir,
@@ -156,7 +157,7 @@ _INTS = ("joint", "seed", "path", "payload", "spread")
 def _write_rows(path: Path, rows: list[dict]) -> None:
     import csv
 
-    with open(path, "w", newline="") as f:
+    with replacing(path) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(
             f, fieldnames=[k for k in rows[0] if k != "wall_time"], extrasaction="ignore"
         )
@@ -217,9 +218,7 @@ def _write_held_out(out: Path, rows: list[dict], plan: str) -> None:
         },
         plan,
     )
-    tmp = out / f"held_out.json.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(seal_doc, indent=1))
-    os.replace(tmp, out / "held_out.json")
+    write_text(out / "held_out.json", json.dumps(seal_doc, indent=1))
 
 
 def _check_held_out(out: Path, plan: str) -> None:

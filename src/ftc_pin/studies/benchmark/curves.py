@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["tuning_figure", "tuning_table"]
+__all__ = ["box_table", "tuning_figure", "tuning_table"]
 
 
 def tuning_table(presets_doc: Mapping[str, Any]) -> list[str]:
@@ -38,6 +38,26 @@ def tuning_table(presets_doc: Mapping[str, Any]) -> list[str]:
             )
             + " |"
         )
+    return lines
+
+
+def box_table(controllers: list[str]) -> list[str]:
+    """The tuning boxes of ``controllers``: per parameter its log-scaled range and start."""
+    from .families import family
+    from .tune import BIND_FRACTION
+
+    lines = [
+        f"Tuning boxes (`ftc_pin/studies/benchmark/families.py`, log-scaled; the start is "
+        f"the for_robot point). A parameter within {BIND_FRACTION:.0%} of a box's log-width "
+        "of an edge binds there (the last column above); a box that binds is widened and "
+        "the tuning rerun.",
+        "",
+        "| controller | parameter | low | high | start |",
+        "|---|---|---|---|---|",
+    ]
+    for name in controllers:
+        for k, (lo, hi, start) in family(name).space.items():
+            lines.append(f"| {name} | {k} | {lo:g} | {hi:g} | {start:g} |")
     return lines
 
 

@@ -112,15 +112,17 @@ class Family:
 
 # the boxes, widened where the 0.2 tuning bound at an edge (omega at its 4.0 ceiling, the
 # per-joint K0 and beta at their floors), where the robot's rules need smoother
-# laws (wider boundary layers), and where the second benchmark's bound (rho at its
-# 0.1 floor, beta at its 1.0 ceiling, K_O at its 200 ceiling); with the uniform
-# design, omega scales the smallest per-joint bandwidth (22 rad/s on the faithful
-# Panda), the same for every family
-_OMEGA = (0.2, 6.0, 1.0)
+# laws (wider boundary layers), where the second benchmark's bound (rho at its
+# 0.1 floor, beta at its 1.0 ceiling, K_O at its 200 ceiling), and where the third
+# bound (omega at 5.91 of its 6 ceiling, rho at 0.0217 of its 0.02 floor, SMC's
+# robust fraction at 0.471 of its 0.5 ceiling); with the uniform design, omega
+# scales the smallest per-joint bandwidth (22 rad/s on the faithful Panda), the
+# same for every family
+_OMEGA = (0.2, 12.0, 1.0)
 _KO = (2.0, 500.0, 30.0)  # at most half the 1 kHz sampling rate (the observer's Euler step)
 _DSMC_SPACE = {
     "omega": _OMEGA,
-    "rho": (0.02, 5.0, 1.0),
+    "rho": (0.002, 5.0, 1.0),
     "beta": (1e-3, 5.0, 0.1),
     "K0": (1e-5, 0.05, 0.005),
     "layer": (1.0, 40.0, 2.0),
@@ -144,7 +146,7 @@ FAMILIES: Mapping[str, Family] = {
     "SMC": Family(
         "SMC",
         "sliding_mode",
-        {"omega": _OMEGA, "robust": (0.003, 0.5, 0.1), "layer": (0.5, 40.0, 1.0)},
+        {"omega": _OMEGA, "robust": (0.003, 1.0, 0.1), "layer": (0.5, 40.0, 1.0)},
         {"omega": "omega_scale", "robust": "robust_fraction", "layer": "layer_scale"},
     ),
     "super-twisting": Family(

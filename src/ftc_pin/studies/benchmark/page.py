@@ -16,7 +16,7 @@ from typing import Any
 
 from ...analysis.stats import Paired
 from . import cases as _cases
-from .curves import tuning_table
+from .curves import box_table, tuning_table
 from .evaluate import BANDS, DIVERGED_RAD
 from .families import COMMAND_RATE, DESIGN, FAMILIES
 from .report import ALPHA, pairwise
@@ -344,6 +344,8 @@ def write_report(
     if figure:
         lines += [f"![tuning curves]({figure})", ""]
     lines += tuning_table(presets_doc) + [""]
+    names = list(dict.fromkeys(p["controller"] for p in presets_doc["presets"]))
+    lines += box_table(names) + [""]
     lines += ["## Tuned parameters", "", "```json", json.dumps(presets_doc, indent=1), "```", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))

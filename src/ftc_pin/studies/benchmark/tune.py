@@ -41,6 +41,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..._atomic import write_text
 from ...exceptions import ArgumentError, FtcPinError
 from ..provenance import digest, seal, why_not_current
 from ..runner import Progress, Runner
@@ -85,9 +86,7 @@ def _optuna():
 
 
 def _write(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, default=float))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(obj, indent=1, default=float))
 
 
 def tuning_plan(

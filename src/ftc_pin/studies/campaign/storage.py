@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..._atomic import replacing, write_text
 from ...exceptions import CampaignError, FtcPinError
 from ..provenance import PROVENANCE_KEYS, digest, seal, why_not_current
 from ..rows import METRICS
@@ -121,20 +122,15 @@ def from_json(x: Any) -> Any:
 def write_row(out: str | Path, row: Mapping[str, Any], plan_digest: str) -> Path:
     """Seal one row for ``plan_digest``; write it atomically (inf as ``"inf"``, NaN as ``null``)."""
     path = rows_dir(out) / f"{row['scenario']}.json"
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
     sealed = seal({k: json_safe(v) for k, v in row.items()}, plan_digest)
-    tmp.write_text(json.dumps(sealed, allow_nan=False))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(sealed, allow_nan=False))
     return path
 
 
 def write_series(path: Path, **arrays: np.ndarray) -> None:
     """Write a run's time series atomically as a compressed ``.npz``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
+    with replacing(path) as tmp, open(tmp, "wb") as f:
         np.savez_compressed(f, **arrays)
-    os.replace(tmp, path)
 
 
 def write_plan(out: str | Path, campaign: Mapping[str, Any], plan: Mapping[str, Planned]) -> None:
@@ -146,9 +142,7 @@ def write_plan(out: str | Path, campaign: Mapping[str, Any], plan: Mapping[str, 
     }
     doc = seal({"campaign": campaign, "scenarios": scenarios}, digest(scenarios))
     path = Path(out) / PLAN_FILE
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(doc, indent=1, default=str))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(doc, indent=1, default=str))
 
 
 def load_plan(out_dir: str | Path) -> tuple[dict[str, Planned], str]:
@@ -272,14 +266,12 @@ def write_table(out: str | Path, rows: list[dict[str, Any]]):
         df = df.sort_values(
             ["robot", "plant", "controller", "fault_joint", "factor", "onset", "scenario"]
         ).reset_index(drop=True)
-    tmp = out / "results.csv.tmp"
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, out / "results.csv")
+    with replacing(out / "results.csv") as tmp:
+        df.to_csv(tmp, index=False)
     try:
         import pyarrow  # noqa: F401
     except ImportError:  # pragma: no cover - an extra
         return df
-    tmp = out / "results.parquet.tmp"
-    df.to_parquet(tmp, index=False)
-    os.replace(tmp, out / "results.parquet")
+    with replacing(out / "results.parquet") as tmp:
+        df.to_parquet(tmp, index=False)
     return df
