@@ -261,3 +261,17 @@ def test_the_joint_map_works_both_ways_for_any_order(fr3):
     np.testing.assert_array_equal(backend._to_robot(model_vec), robot_vec)
     with pytest.raises(FaultError, match="7 different joints"):
         FrankaRobot("127.0.0.1", fr3, joint_names=order[:6] + ("joint3",))
+
+
+def test_the_servers_log_file_goes_with_it_and_its_output_stays():
+    sim = FrankySim()
+    with sim:
+        log = sim.log_path
+        assert log is not None and log.is_file()
+        pid = sim.process.pid
+    assert not log.exists(), "a stopped server leaves its log file behind"
+    assert sim.log_path is None and sim.process is None
+    assert f"READY {sim.address}" in sim.output
+    assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    sim.stop()  # idempotent
+    assert f"READY {sim.address}" in sim.output

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import subprocess
@@ -54,8 +55,9 @@ def listening(pid: int, host: str, port: int = COMMAND_PORT) -> bool:
 class ServerProcess:
     """Run ``cmd`` until it prints ``READY`` and listens on ``address:1337``; stop it on exit.
 
-    Its output goes to a log file (:attr:`log_path`), never to a pipe that could
-    fill up and block it.
+    Its output goes to a log file (:attr:`log_path`) while it runs, never to a pipe
+    that could fill up and block it; :meth:`stop` keeps that output in
+    :attr:`output` and removes the file, so no run leaves a file behind.
     """
 
     def __init__(
@@ -71,6 +73,8 @@ class ServerProcess:
         self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.process: subprocess.Popen | None = None
         self.log_path: Path | None = None
+        #: the server's output (stdout and stderr) of its last run, once stopped
+        self.output = ""
 
     def start(self) -> ServerProcess:
         fd, name = tempfile.mkstemp(prefix="ftc_pin-robot-", suffix=".log")
@@ -92,15 +96,24 @@ class ServerProcess:
         raise RobotError(self.address, f"{self.what} did not start: " + " | ".join(tail))
 
     def stop(self) -> None:
-        """Terminate the server and wait for it (killed after 10 s); idempotent."""
+        """Terminate the server and wait for it (killed after 10 s); keep its output in
+        :attr:`output` and remove its log file; idempotent."""
         p = self.process
         if p is None:
             return
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(10)
-        self.process = None
+        try:
+            if p.poll() is None:
+                p.terminate()
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(10)
+        finally:
+            self.process = None
+            log, self.log_path = self.log_path, None
+            if log is not None:
+                with contextlib.suppress(OSError):
+                    self.output = log.read_text(errors="replace")
+                with contextlib.suppress(OSError):
+                    log.unlink()

@@ -190,7 +190,8 @@ class FrankySim(ServerProcess):
         startup: how long to wait for the server to be ready [s].
 
     Attributes:
-        address: where to connect; process: the child process; log_path: its output.
+        address: where to connect; process: the child process; log_path: its output
+        file while it runs; output: its output, once stopped (the file is removed).
     """
 
     def __init__(
