@@ -215,6 +215,13 @@ def main() -> None:
     ap.add_argument(
         "--figure-only", action="store_true", help="with --figure: calibrate, draw, stop"
     )
+    ap.add_argument(
+        "--rows",
+        type=Path,
+        default=None,
+        help="write every judged run's events per residual to this JSON file (per-run files "
+        "stay out of git)",
+    )
     a = ap.parse_args()
     if a.figure_only and a.figure is None:
         ap.error("--figure-only needs --figure PATH")
@@ -249,6 +256,18 @@ def main() -> None:
     faults = faults[: a.faults] if a.faults else faults
     items = [(c, params, thresholds, know) for c in healthy + faults]
     rows = [r for _, r in run_all(run_judged, items, workers=a.workers, desc="diagnosis")]
+    if a.rows is not None:
+        a.rows.parent.mkdir(parents=True, exist_ok=True)
+        a.rows.write_text(
+            json.dumps(
+                {
+                    "thresholds": {v: th.array().tolist() for v, th in thresholds.items()},
+                    "rows": rows,
+                },
+                default=float,
+            )
+        )
+        print(f"rows: {a.rows}")
     hv = [r for r in rows if r["joint"] is None]
     fv = [r for r in rows if r["joint"] is not None]
     print(f"{sum(r['stopped'] for r in hv)} healthy runs stopped by the robot's rules")
