@@ -72,3 +72,26 @@ def test_series_are_written_under_their_own_name(tmp_path):
 def test_study_stopped_survives_pickling():
     e = pickle.loads(pickle.dumps(Interrupted(signal.SIGTERM)))
     assert e.signum == signal.SIGTERM
+
+
+def test_a_campaign_start_sweeps_what_killed_writers_left(tmp_path):
+    from ftc_pin._atomic import sweep
+
+    (tmp_path / ".abc.json.k2j3.tmp").write_text("half")
+    (tmp_path / "abc.json").write_text("{}")
+    (tmp_path / "notes.tmp").write_text("not ours: not hidden")
+    assert sweep(tmp_path) == 1
+    assert _listing(tmp_path) == ["abc.json", "notes.tmp"]
+    assert sweep(tmp_path / "absent") == 0
+
+
+def test_trials_past_999_are_reloaded_in_number_order(tmp_path):
+    from ftc_pin.studies.benchmark.tune import _stored_trials
+    from ftc_pin.studies.provenance import seal
+
+    for n in (7, 999, 1000, 12345):
+        rec = {"number": n, "params": {"omega": 1.0}, "cost": float(n), "recovered": 0}
+        write_text(tmp_path / f"{n:03d}.json", json.dumps(seal(rec, "plan")))
+    (tmp_path / "presets.json").write_text("{}")  # not a trial
+    done = _stored_trials(tmp_path, "plan")
+    assert [r["number"] for r in done] == [7, 999, 1000, 12345]

@@ -274,9 +274,25 @@ def test_a_parameter_at_an_edge_of_its_box_is_reported():
         "zeta at 2 (high edge 2)",
     ]
     # 3 % of the box's log-width from an edge binds; 5 % does not
+    edge = hi * (lo / hi) ** 0.029
+    assert binding("CTC-PD", {"omega": edge, "zeta": 1.0}) == [
+        f"omega at {edge:.3g} (high edge {hi:g})"
+    ]
     inner = lo * (hi / lo) ** 0.05
     assert binding("CTC-PD", {"omega": inner, "zeta": 1.0}) == []
     assert binding("CTC-PD", {"omega": 1.0, "zeta": 1.0}) == []
+
+
+def test_the_page_shows_the_boxes_the_presets_were_tuned_in():
+    from ftc_pin.studies.benchmark.curves import box_table
+
+    old = {"controller": "CTC-PD", "box": {"omega": [0.2, 6.0], "zeta": [0.5, 2.0]}}
+    lines = box_table({"presets": [old, {**old, "seed": 1}]})
+    assert "| CTC-PD | omega | 0.2 | 6 | 1 |" in lines  # the preset's, not today's box
+    assert sum(line.startswith("| CTC-PD |") for line in lines) == 2  # once per controller
+    lo, hi, start = family("SMC").space["robust"]
+    lines = box_table({"presets": [{"controller": "SMC"}]})  # written before boxes were kept
+    assert f"| SMC | robust | {lo:g} | {hi:g} | {start:g} |" in lines
 
 
 # ------------------------------------------------------------------ the report

@@ -275,3 +275,16 @@ def test_the_servers_log_file_goes_with_it_and_its_output_stays():
     assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
     sim.stop()  # idempotent
     assert f"READY {sim.address}" in sim.output
+
+
+def test_a_server_that_cannot_start_leaves_no_log_file(tmp_path, monkeypatch):
+    import tempfile
+
+    from ftc_pin.backends._process import ServerProcess
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    server = ServerProcess([str(tmp_path / "no-such-program")], "127.0.0.9")
+    with pytest.raises(FileNotFoundError):
+        server.start()
+    assert list(tmp_path.iterdir()) == [] and server.log_path is None
+    server.stop()  # nothing to stop

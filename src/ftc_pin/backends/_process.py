@@ -79,10 +79,16 @@ class ServerProcess:
     def start(self) -> ServerProcess:
         fd, name = tempfile.mkstemp(prefix="ftc_pin-robot-", suffix=".log")
         self.log_path = Path(name)
-        with os.fdopen(fd, "w") as log:
-            self.process = subprocess.Popen(
-                self.cmd, stdout=log, stderr=subprocess.STDOUT, text=True, env=self.env
-            )
+        try:
+            with os.fdopen(fd, "w") as log:
+                self.process = subprocess.Popen(
+                    self.cmd, stdout=log, stderr=subprocess.STDOUT, text=True, env=self.env
+                )
+        except BaseException:
+            self.log_path = None
+            with contextlib.suppress(OSError):
+                os.unlink(name)
+            raise
         deadline = time.monotonic() + self.startup
         while time.monotonic() < deadline:
             if self.process.poll() is not None:

@@ -27,6 +27,7 @@ import sys
 import venv
 from pathlib import Path
 
+from .._atomic import write_text
 from ..exceptions import RobotError
 from ._process import ServerProcess, free_loopback_address
 
@@ -82,7 +83,7 @@ def franka_sim_mjcf() -> Path:
     text = (assets / "fr3.xml").read_text()
     text = text.replace('meshdir="assets"', f'meshdir="{assets / "meshes"}"')
     if not out.is_file() or out.read_text() != text:
-        out.write_text(text)
+        write_text(out, text)  # another process may be reading it
     return out
 
 

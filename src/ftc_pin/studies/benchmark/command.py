@@ -339,7 +339,7 @@ def _benchmark(args: argparse.Namespace) -> int:
             )
         _write_held_out(out, rows, _held_out_plan(args, json.loads(presets_path.read_text())))
         timing["eval_s"] = time.perf_counter() - t_eval
-        timing_path.write_text(json.dumps(timing))
+        write_text(timing_path, json.dumps(timing))
     doc = json.loads(presets_path.read_text())
     summary = summarize(rows)
     if args.doc:

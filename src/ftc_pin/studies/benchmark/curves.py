@@ -41,22 +41,31 @@ def tuning_table(presets_doc: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def box_table(controllers: list[str]) -> list[str]:
-    """The tuning boxes of ``controllers``: per parameter its log-scaled range and start."""
+def box_table(presets_doc: Mapping[str, Any]) -> list[str]:
+    """The boxes the presets were tuned in: per controller and parameter, its log-scaled
+    range and start (a preset written before the boxes were recorded: today's box)."""
     from .families import family
     from .tune import BIND_FRACTION
 
     lines = [
-        f"Tuning boxes (`ftc_pin/studies/benchmark/families.py`, log-scaled; the start is "
-        f"the for_robot point). A parameter within {BIND_FRACTION:.0%} of a box's log-width "
-        "of an edge binds there (the last column above); a box that binds is widened and "
-        "the tuning rerun.",
+        f"Tuning boxes (log-scaled; the start is the for_robot point). A parameter within "
+        f"{BIND_FRACTION:.0%} of a box's log-width of an edge binds there (the last column "
+        "above); a box that binds is widened in `ftc_pin/studies/benchmark/families.py` "
+        "and the tuning rerun.",
         "",
         "| controller | parameter | low | high | start |",
         "|---|---|---|---|---|",
     ]
-    for name in controllers:
-        for k, (lo, hi, start) in family(name).space.items():
+    seen: set[str] = set()
+    for p in presets_doc["presets"]:
+        name = p["controller"]
+        if name in seen:
+            continue
+        seen.add(name)
+        space = family(name).space
+        box = p.get("box") or {k: v[:2] for k, v in space.items()}
+        for k, (lo, hi) in box.items():
+            start = space[k][2] if k in space else float("nan")
             lines.append(f"| {name} | {k} | {lo:g} | {hi:g} | {start:g} |")
     return lines
 

@@ -344,8 +344,7 @@ def write_report(
     if figure:
         lines += [f"![tuning curves]({figure})", ""]
     lines += tuning_table(presets_doc) + [""]
-    names = list(dict.fromkeys(p["controller"] for p in presets_doc["presets"]))
-    lines += box_table(names) + [""]
+    lines += box_table(presets_doc) + [""]
     lines += ["## Tuned parameters", "", "```json", json.dumps(presets_doc, indent=1), "```", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))

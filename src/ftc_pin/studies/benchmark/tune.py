@@ -149,7 +149,8 @@ def binding(name: str, params: dict[str, float]) -> list[str]:
 def _stored_trials(folder: Path, plan: str) -> list[dict[str, Any]]:
     """The trials of ``folder`` the code in use computed for ``plan``; the others renamed."""
     done, apart = [], {}
-    for p in sorted(folder.glob("[0-9][0-9][0-9].json")):
+    trials = (p for p in folder.glob("[0-9]*.json") if p.stem.isdigit())
+    for p in sorted(trials, key=lambda p: int(p.stem)):
         try:
             rec = json.loads(p.read_text())
             why = why_not_current(rec, plan)
@@ -294,6 +295,7 @@ class FamilyTuning:
             "converged": self.converged,
             "curve": [r["cost"] for r in done],
             "binds": binding(self.name, best["params"]),
+            "box": {k: [lo, hi] for k, (lo, hi, _) in family(self.name).space.items()},
             "train_runs": len(self.train),
         }
 

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from ..._atomic import sweep
 from ...analysis.feasibility import check_feasible
 from ...exceptions import DivergenceError
 from ...faults.actuator import ActuatorFault
@@ -157,6 +158,8 @@ def run_campaign(
     out = Path(out_dir)
     specs = campaign.scenarios(keep_series=keep_series)  # check() refused duplicates
     rows_dir(out).mkdir(parents=True, exist_ok=True)
+    for folder in (out, rows_dir(out), out / "series"):  # what killed writers left
+        sweep(folder)
     plan = _plan(specs)
     write_plan(out, asdict(campaign), plan)
     said: set[str] = set()  # each warning about the folder's rows once per run
