@@ -13,8 +13,14 @@ same runs.
   were chosen on development runs disjoint from everything judged here (paths 4-6,
   seeds from 5000, spreads from 6000), the calibration runs below included.
 
-Thresholds are calibrated on healthy runs of the benchmark's *training* rig (its path,
-payload, spread), then judged on the *test* rigs:
+Thresholds are calibrated on 12 healthy runs disjoint from every judged one
+(``--calibration varied``, the default): the benchmark's training path (100) and the
+development paths 4-6, each with the training payload (1.0 kg) and the two
+calibration payloads (2.0 and 3.0 kg: with the training one they span the Panda's
+rated 3 kg, at places no test payload has), link spreads 1-12 and noise seeds 1-12.
+``--calibration training`` calibrates as the first version did, on 8 runs of the
+benchmark's training rig alone (its path, payload and spread; seeds 1-8). Then both
+residuals are judged on the *test* rigs:
 
 - false alarms over ``--hours`` of healthy operation on the test paths, payloads,
   link spreads and noise seeds (every event of a healthy run is a false alarm);
@@ -193,7 +199,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--hours", type=float, default=1.0, help="healthy operation to judge")
     ap.add_argument("--faults", type=int, default=None, help="at most this many test faults")
-    ap.add_argument("--calibration-runs", type=int, default=8)
+    ap.add_argument(
+        "--calibration",
+        choices=("varied", "training"),
+        default="varied",
+        help="calibrate on paths and payloads disjoint from the test (varied, 12 runs) or on "
+        "the benchmark's training rig alone (training, 8 runs; the first version)",
+    )
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument(
         "--know",
@@ -232,7 +244,11 @@ def main() -> None:
     print(f"controller {CONTROLLER} {params or '(for_robot)'}")
     print(f"the observer knows: {', '.join(sorted(know)) or 'the model only'}")
     train = next(c for c in cases("panda", "faithful", "train") if c.joint is None)
-    cal = [(replace(train, seed=1 + i), params, know) for i in range(a.calibration_runs)]
+    if a.calibration == "training":
+        cal = [(replace(train, seed=1 + i), params, know) for i in range(8)]
+    else:
+        cal = [(_calibration_case(i), params, know) for i in range(12)]
+    print(f"calibrated on: {'; '.join(c.label for c, _, _ in cal)}")
     runs = [r for _, r in run_all(run_calibration, cal, workers=a.workers, progress=False)]
     thresholds = {}
     for v, (_, margin, skip) in VARIANTS.items():
@@ -331,6 +347,19 @@ def _recoverable_faults() -> list[Case]:
         ).recoverable:
             out.append(c)
     return out
+
+
+#: the calibration's paths: the benchmark's training path and the development paths
+CALIBRATION_PATHS = (100, 4, 5, 6)
+#: its payloads: (split, index) into PAYLOADS, 1.0, 2.0 and 3.0 kg
+CALIBRATION_PAYLOADS = (("train", 0), ("calibration", 0), ("calibration", 1))
+
+
+def _calibration_case(i: int) -> Case:
+    """Calibration run ``i`` (0-11): every path with every payload, its own spread and seed."""
+    split, payload = CALIBRATION_PAYLOADS[i // len(CALIBRATION_PATHS)]
+    path = CALIBRATION_PATHS[i % len(CALIBRATION_PATHS)]
+    return Case("panda", "faithful", None, 1.0, 0.0, 1 + i, split, path, payload, 1 + i)
 
 
 def _healthy_case(i: int) -> Case:

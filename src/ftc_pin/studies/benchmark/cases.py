@@ -161,10 +161,14 @@ def reference_of(key: str, path: int) -> FadeOut:
     return FadeOut(Sinusoid(amp, freq, phase, home), home, MOVE_UNTIL, FADE)
 
 
-#: the payloads: (mass [kg], centre of mass [m] in the payload link's frame)
+#: the payloads: (mass [kg], centre of mass [m] in the payload link's frame);
+#: ``"calibration"`` only calibrates the diagnosis' thresholds
+#: (``scripts/diagnosis_mismatch.py``; no benchmark case uses it): with the training
+#: payload it spans the Panda's rated 3 kg, at places none of the test payloads has
 PAYLOADS = {
     "train": ((1.0, (0.0, 0.0, 0.06)),),
     "test": ((0.5, (0.0, 0.0, 0.10)), (1.5, (0.04, 0.0, 0.05)), (2.5, (0.0, 0.05, 0.08))),
+    "calibration": ((2.0, (0.0, -0.04, 0.07)), (3.0, (0.03, 0.0, 0.06))),
 }
 
 
@@ -179,7 +183,8 @@ class Case:
         factor: remaining effectiveness e in (0, 1].
         onset: fault onset [s].
         seed: seed of the sensor noise.
-        split: ``"train"`` or ``"test"``.
+        split: ``"train"`` or ``"test"`` (or ``"calibration"``: the diagnosis'
+            threshold calibration, :data:`PAYLOADS`).
         path: the path's seed (:func:`reference_of`).
         payload: index into ``PAYLOADS[split]`` (ignored on the ideal plant).
         spread: seed of the link-parameter spread (ignored on the ideal plant).
