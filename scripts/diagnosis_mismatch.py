@@ -228,6 +228,13 @@ def main() -> None:
         "--figure-only", action="store_true", help="with --figure: calibrate, draw, stop"
     )
     ap.add_argument(
+        "--false-alarms",
+        type=Path,
+        default=None,
+        metavar="ROWS",
+        help="print which healthy runs of a --rows file raised false alarms, and stop",
+    )
+    ap.add_argument(
         "--rows",
         type=Path,
         default=None,
@@ -235,6 +242,9 @@ def main() -> None:
         "stay out of git)",
     )
     a = ap.parse_args()
+    if a.false_alarms is not None:
+        print("\n".join(false_alarms(json.loads(a.false_alarms.read_text())["rows"])))
+        return
     if a.figure_only and a.figure is None:
         ap.error("--figure-only needs --figure PATH")
     know = frozenset(k for k in a.know.split(",") if k)
@@ -333,6 +343,30 @@ def main() -> None:
             f"{both} | {med:.0f} ms | {above_ok} of {above} |"
         )
     print("\n".join(table))
+
+
+def false_alarms(rows: list[dict]) -> list[str]:
+    """Per residual, the healthy runs with events: how many, where, the first event's
+    time and joints (1-based), and the counts by path, payload and first joint."""
+    lines = []
+    healthy = [r for r in rows if r["joint"] is None]
+    for v in VARIANTS:
+        bad = [r for r in healthy if r.get(v)]
+        n = sum(len(r[v]) for r in bad)
+        lines.append(f"{v}: {n} false alarms in {len(bad)} of {len(healthy)} healthy runs")
+        by: dict[str, dict[str, int]] = {"path": {}, "payload": {}, "first joint": {}}
+        for r in bad:
+            t, joints = r[v][0]
+            names = "+".join(str(j + 1) for j in joints)
+            lines.append(f"  {r['case']}: {len(r[v])} event(s), the first at {t:.3f} s on {names}")
+            where = r["case"].split("(")[1].split(",")
+            for key, value in (("path", where[0]), ("payload", where[1]), ("first joint", names)):
+                by[key][value.strip()] = by[key].get(value.strip(), 0) + 1
+        for key, counts in by.items():
+            if counts:
+                pairs = sorted(counts.items())
+                lines.append(f"  by {key}: " + ", ".join(f"{k} {c}" for k, c in pairs))
+    return lines
 
 
 def _recoverable_faults() -> list[Case]:
