@@ -11,7 +11,8 @@ same runs.
   offset per joint, by a Kalman filter) and the innovation judged; margin 2, the first
   0.5 s left out. These settings (the process noise 3e-6, the margin, the start-up)
   were chosen on development runs disjoint from everything judged here (paths 4-6,
-  seeds from 5000, spreads from 6000), the calibration runs below included.
+  seeds from 5000, spreads from 6000), with the first version's calibration; the
+  varied calibration below uses paths 4-6 too (other seeds and spreads).
 
 Thresholds are calibrated on 12 healthy runs disjoint from every judged one
 (``--calibration varied``, the default): the benchmark's training path (100) and the
@@ -19,7 +20,12 @@ development paths 4-6, each with the training payload (1.0 kg) and the two
 calibration payloads (2.0 and 3.0 kg: with the training one they span the Panda's
 rated 3 kg, at places no test payload has), link spreads 1-12 and noise seeds 1-12.
 ``--calibration training`` calibrates as the first version did, on 8 runs of the
-benchmark's training rig alone (its path, payload and spread; seeds 1-8). Then both
+benchmark's training rig alone (its path, payload and spread; seeds 1-8). The varied
+calibration was made after the first version's test run: its false alarms came mostly
+with the 2.5 kg test payload, above the 1.0 kg it was calibrated with. So the healthy
+test runs that run saw (seeds 2000+, spreads 3000+) are no longer held out for it:
+``--healthy-base 10000`` judges a healthy set drawn afresh (seeds 10000+, spreads
+11000+; the same test paths and payloads, which the benchmark fixes). Then both
 residuals are judged on the *test* rigs:
 
 - false alarms over ``--hours`` of healthy operation on the test paths, payloads,
@@ -160,15 +166,17 @@ def _observed_torque(res, know: frozenset) -> np.ndarray:
     return tau
 
 
-def run_calibration(args: tuple) -> dict[str, np.ndarray]:
+def run_calibration(args: tuple) -> dict:
     case, params, know = args
     res, rig = _run(case, params)
     tau = _observed_torque(res, know)
     panda = model_of("panda")
-    return {
+    out: dict = {
         v: replay(panda, DT, res.q_meas, res.v_meas, tau, _settings(rig, v))["residual"]
         for v in VARIANTS
     }
+    out["stopped"] = bool(res.stopped)
+    return out
 
 
 def run_judged(args: tuple) -> dict:
@@ -228,6 +236,13 @@ def main() -> None:
         "--figure-only", action="store_true", help="with --figure: calibrate, draw, stop"
     )
     ap.add_argument(
+        "--healthy-base",
+        type=int,
+        default=2000,
+        help="the healthy test runs' noise seeds from this, their spreads from it + 1000 "
+        "(default 2000: the first version's; 10000: drawn afresh)",
+    )
+    ap.add_argument(
         "--false-alarms",
         type=Path,
         default=None,
@@ -259,7 +274,11 @@ def main() -> None:
     else:
         cal = [(_calibration_case(i), params, know) for i in range(12)]
     print(f"calibrated on: {'; '.join(c.label for c, _, _ in cal)}")
-    runs = [r for _, r in run_all(run_calibration, cal, workers=a.workers, progress=False)]
+    done = dict(run_all(run_calibration, cal, workers=a.workers, progress=False))
+    runs = [done[i] for i in range(len(cal))]
+    stopped = [c.label for (c, _, _), r in zip(cal, runs, strict=True) if r["stopped"]]
+    if stopped:
+        ap.error(f"calibration runs stopped by the robot's rules: {'; '.join(stopped)}")
     thresholds = {}
     for v, (_, margin, skip) in VARIANTS.items():
         thresholds[v] = calibrate_thresholds(
@@ -277,9 +296,9 @@ def main() -> None:
         figure(a.figure, thresholds, params, know)
         if a.figure_only:
             return
-    healthy = [_healthy_case(i) for i in range(n)]
+    healthy = [_healthy_case(i, a.healthy_base) for i in range(n)]
     faults = _recoverable_faults()
-    faults = faults[: a.faults] if a.faults else faults
+    faults = faults[: a.faults] if a.faults is not None else faults
     items = [(c, params, thresholds, know) for c in healthy + faults]
     rows = [r for _, r in run_all(run_judged, items, workers=a.workers, desc="diagnosis")]
     if a.rows is not None:
@@ -396,18 +415,18 @@ def _calibration_case(i: int) -> Case:
     return Case("panda", "faithful", None, 1.0, 0.0, 1 + i, split, path, payload, 1 + i)
 
 
-def _healthy_case(i: int) -> Case:
+def _healthy_case(i: int, base: int = 2000) -> Case:
     return Case(
         "panda",
         "faithful",
         None,
         1.0,
         0.0,
-        2000 + i,
+        base + i,
         "test",
         TEST_PATHS[i % 3],
         (i // 3) % len(PAYLOADS["test"]),
-        3000 + i,
+        base + 1000 + i,
     )  # fmt: skip
 
 
