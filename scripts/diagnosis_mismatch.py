@@ -23,9 +23,10 @@ rated 3 kg, at places no test payload has), link spreads 1-12 and noise seeds 1-
 benchmark's training rig alone (its path, payload and spread; seeds 1-8). The varied
 calibration was made after the first version's test run: its false alarms came mostly
 with the 2.5 kg test payload, above the 1.0 kg it was calibrated with. So the healthy
-test runs that run saw (seeds 2000+, spreads 3000+) are no longer held out for it:
-``--healthy-base 10000`` judges a healthy set drawn afresh (seeds 10000+, spreads
-11000+; the same test paths and payloads, which the benchmark fixes). Then both
+test runs that run saw (seeds 2000+, spreads 3000+, ``--healthy-base 2000``) are no
+longer held out for it: by default a healthy set drawn afresh is judged (seeds
+10000+, spreads 11000+; the same test paths and payloads, which the benchmark
+fixes). Then both
 residuals are judged on the *test* rigs:
 
 - false alarms over ``--hours`` of healthy operation on the test paths, payloads,
@@ -238,9 +239,9 @@ def main() -> None:
     ap.add_argument(
         "--healthy-base",
         type=int,
-        default=2000,
+        default=10000,
         help="the healthy test runs' noise seeds from this, their spreads from it + 1000 "
-        "(default 2000: the first version's; 10000: drawn afresh)",
+        "(default 10000: drawn afresh for the varied calibration; 2000: the first version's)",
     )
     ap.add_argument(
         "--false-alarms",
@@ -293,7 +294,7 @@ def main() -> None:
         print(f"{v}: thresholds [N m]:", np.round(thresholds[v].array(), 4))
     n = max(1, math.ceil(a.hours * 3600 / (DURATION - VARIANTS["fixed"][2])))
     if a.figure is not None:
-        figure(a.figure, thresholds, params, know)
+        figure(a.figure, thresholds, params, know, a.healthy_base)
         if a.figure_only:
             return
     healthy = [_healthy_case(i, a.healthy_base) for i in range(n)]
@@ -415,7 +416,7 @@ def _calibration_case(i: int) -> Case:
     return Case("panda", "faithful", None, 1.0, 0.0, 1 + i, split, path, payload, 1 + i)
 
 
-def _healthy_case(i: int, base: int = 2000) -> Case:
+def _healthy_case(i: int, base: int = 10000) -> Case:
     return Case(
         "panda",
         "faithful",
@@ -430,7 +431,7 @@ def _healthy_case(i: int, base: int = 2000) -> Case:
     )  # fmt: skip
 
 
-def figure(path: Path, thresholds: dict, params: dict, know: frozenset) -> None:
+def figure(path: Path, thresholds: dict, params: dict, know: frozenset, base: int = 10000) -> None:
     """|r| / h per joint, fixed against learned, on the first healthy test run and on the
     first recoverable test fault on joint 4 (the elbow)."""
     import matplotlib
@@ -440,7 +441,7 @@ def figure(path: Path, thresholds: dict, params: dict, know: frozenset) -> None:
 
     fault = next(c for c in _recoverable_faults() if c.joint == 3)
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey=True)
-    for row, case in enumerate((_healthy_case(0), fault)):
+    for row, case in enumerate((_healthy_case(0, base), fault)):
         res, rig = _run(case, params)
         if know:
             res = replace(res, tau_cmd=_observed_torque(res, know))
