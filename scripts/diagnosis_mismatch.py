@@ -83,6 +83,7 @@ from ftc_pin.diagnosis import (
     ResidualSettings,
     calibrate_thresholds,
     diagnose,
+    persistent_level,
     replay,
 )
 from ftc_pin.diagnosis import metrics as dm
@@ -181,7 +182,7 @@ def run_calibration(args: tuple) -> dict:
 
 
 def run_judged(args: tuple) -> dict:
-    case, params, thresholds, know = args
+    case, params, thresholds, know, levels = args
     res, rig = _run(case, params)
     out = {
         "case": case.label,
@@ -201,6 +202,11 @@ def run_judged(args: tuple) -> dict:
         th = replace(th, settings=_settings(rig, v))  # the same drive and sensor models
         d = diagnose(res, None, th)
         out[v] = [(ev.time, tuple(ev.joints)) for ev in d.events]
+        if levels and case.joint is None:  # the largest level held, with no firing's freeze
+            r = replay(model_of("panda"), DT, res.q_meas, res.v_meas, res.tau_cmd, th.settings)
+            skip = int(round(VARIANTS[v][2] / DT))
+            held = persistent_level(r["residual"][skip:], 5) / th.array()
+            out[f"{v} level"] = float(held.max())
     return out
 
 
@@ -242,6 +248,13 @@ def main() -> None:
         default=10000,
         help="the healthy test runs' noise seeds from this, their spreads from it + 1000 "
         "(default 10000: drawn afresh for the varied calibration; 2000: the first version's)",
+    )
+    ap.add_argument(
+        "--levels",
+        action="store_true",
+        help="also replay each healthy run without a firing's freeze and keep its largest "
+        "level held for the persistence, over its threshold (in --rows; --false-alarms "
+        "prints them)",
     )
     ap.add_argument(
         "--false-alarms",
@@ -300,7 +313,7 @@ def main() -> None:
     healthy = [_healthy_case(i, a.healthy_base) for i in range(n)]
     faults = _recoverable_faults()
     faults = faults[: a.faults] if a.faults is not None else faults
-    items = [(c, params, thresholds, know) for c in healthy + faults]
+    items = [(c, params, thresholds, know, a.levels) for c in healthy + faults]
     rows = [r for _, r in run_all(run_judged, items, workers=a.workers, desc="diagnosis")]
     if a.rows is not None:
         a.rows.parent.mkdir(parents=True, exist_ok=True)
@@ -382,6 +395,16 @@ def false_alarms(rows: list[dict]) -> list[str]:
             where = r["case"].split("(")[1].split(",")
             for key, value in (("path", where[0]), ("payload", where[1]), ("first joint", names)):
                 by[key][value.strip()] = by[key].get(value.strip(), 0) + 1
+        levels = [r[f"{v} level"] for r in healthy if f"{v} level" in r]
+        if levels:
+            top = sorted(levels)[-3:]
+            lines.append(
+                f"  largest level held without the freeze, over the threshold: runs above 1: "
+                f"{sum(x > 1 for x in levels)} of {len(levels)}; the three largest "
+                + ", ".join(f"{x:.3f}" for x in top)
+            )
+            for r in bad:
+                lines.append(f"  {r['case']}: level {r.get(f'{v} level', math.nan):.3f}")
         for key, counts in by.items():
             if counts:
                 pairs = sorted(counts.items())
