@@ -13,7 +13,7 @@ benchmark's faithful-plant test set. It is compared pairwise with the rows that
 be sealed by this same code; the script refuses stale rows.
 
     ftc-pin benchmark --doc docs/benchmark.md --out benchmark-out   # first
-    python scripts/equal_params.py          # about 20 min on 2 cores
+    python scripts/equal_params.py          # about 10 min on 2 cores
 
 It writes ``equal-params-out/`` (the trials, ``presets.json`` and ``held_out.csv``,
 out of git) and prints the comparison.
