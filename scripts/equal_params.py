@@ -35,6 +35,7 @@ from ftc_pin.analysis.stats import paired
 from ftc_pin.studies.benchmark import tune as tuning
 from ftc_pin.studies.benchmark.cases import cases
 from ftc_pin.studies.benchmark.evaluate import BANDS, DIVERGED_RAD, run_case
+from ftc_pin.studies.benchmark.families import family
 from ftc_pin.studies.provenance import code_identity
 from ftc_pin.studies.runner import Runner
 
@@ -144,7 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     print("| controller | tuned parameters | recovered | healthy | median RMS [rad] | worst |")
     print("|---|---|---|---|---|---|")
     table = {f"{FTC}, 2 parameters": mine, **published}
-    counts = {f"{FTC}, 2 parameters": 2, FTC: 6, "SMC": 3, "CTC-PD": 2, "CTC-PID": 2}
+    counts = {name: len(family(name).space) for name in published}
+    counts[f"{FTC}, 2 parameters"] = 2
     for name, by_case in table.items():
         rec = sum(by_case[k]["recovered"] == "True" for k in feasible)
         ok = sum(by_case[k]["recovered"] == "True" for k in healthy)
