@@ -93,6 +93,7 @@ from ftc_pin.studies.benchmark.cases import (
     DURATION,
     PAYLOADS,
     TEST_PATHS,
+    TRAIN_PATH,
     Case,
     cases,
     model_of,
@@ -286,7 +287,8 @@ def main() -> None:
     if a.calibration == "training":
         cal = [(replace(train, seed=1 + i), params, know) for i in range(8)]
     else:
-        cal = [(_calibration_case(i), params, know) for i in range(12)]
+        n_cal = len(CALIBRATION_PATHS) * len(CALIBRATION_PAYLOADS)
+        cal = [(_calibration_case(i), params, know) for i in range(n_cal)]
     print(f"calibrated on: {'; '.join(c.label for c, _, _ in cal)}")
     done = dict(run_all(run_calibration, cal, workers=a.workers, progress=False))
     runs = [done[i] for i in range(len(cal))]
@@ -427,7 +429,7 @@ def _recoverable_faults() -> list[Case]:
 
 
 #: the calibration's paths: the benchmark's training path and the development paths
-CALIBRATION_PATHS = (100, 4, 5, 6)
+CALIBRATION_PATHS = (TRAIN_PATH, 4, 5, 6)
 #: its payloads: (split, index) into PAYLOADS, 1.0, 2.0 and 3.0 kg
 CALIBRATION_PAYLOADS = (("train", 0), ("calibration", 0), ("calibration", 1))
 
