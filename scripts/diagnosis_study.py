@@ -250,16 +250,22 @@ def fault_runs(th, workers: int, joints=range(7), onsets=ONSETS) -> list[dict]:
     return sorted(out, key=lambda r: (r["joint"], r["onset"]))
 
 
-def healthy_chunks(th, workers: int, hours: float, budget: float, log) -> tuple[list[dict], float]:
+def _armed_per_chunk() -> float:
+    """The armed time of one healthy chunk [s]: the detector is disarmed for the start-up."""
+    return int(round(CHUNK / (3 * SEGMENT))) * 3 * SEGMENT - SKIP
+
+
+def healthy_chunks(
+    th, workers: int, hours: float, budget: float | None, log
+) -> tuple[list[dict], float]:
     cycles = int(round(CHUNK / (3 * SEGMENT)))
-    armed = cycles * 3 * SEGMENT - SKIP  # the detector is disarmed for the start-up
-    n = max(1, int(math.ceil(hours * 3600 / armed - 1e-9)))
+    n = max(1, int(math.ceil(hours * 3600 / _armed_per_chunk() - 1e-9)))
     items = [(1000 + i, th, cycles) for i in range(n)]
     t0 = time.perf_counter()
     done = []
     for _, r in run_all(run_chunk, items, workers=workers, desc="healthy", progress=False):
         done.append(r)
-        if time.perf_counter() - t0 > budget and len(done) < n:
+        if budget is not None and time.perf_counter() - t0 > budget and len(done) < n:
             log(f"wall budget of {budget:.0f} s reached after {len(done)} of {n} chunks")
             break
     return done, time.perf_counter() - t0
@@ -621,7 +627,13 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--calibration-runs", type=int, default=20)
     ap.add_argument("--hours", type=float, default=1.0, help="healthy time to test [h]")
-    ap.add_argument("--budget", type=float, default=600.0, help="wall budget of that test [s]")
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=None,
+        help="wall budget of that test [s] (default: none); a cut test is printed, not "
+        "written to the doc, since a cut made by the machine's load is not a sample size",
+    )
     ap.add_argument("--quick", action="store_true", help="two onsets, fewer runs (smoke test)")
     ap.add_argument("--no-doc", action="store_true", help="print, do not write the doc")
     a = ap.parse_args()
@@ -654,8 +666,14 @@ def main() -> None:
         args=a,
         timing=(t_cal, t_faults, time.perf_counter() - t_start),
     )
-    if a.no_doc:
+    cut = len(chunks) < max(1, int(math.ceil(a.hours * 3600 / _armed_per_chunk() - 1e-9)))
+    if a.no_doc or cut:
         print("\n\n".join(parts.values()))
+        if cut and not a.no_doc:
+            raise SystemExit(
+                f"the healthy test was cut by --budget {a.budget:g} s after {len(chunks)} "
+                f"chunks: {DOC} is left as it was (rerun without --budget, or with a larger one)"
+            )
     else:
         DOC.write_text(fill(DOC.read_text(), parts))
         print(f"wrote {DOC}")

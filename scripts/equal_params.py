@@ -6,8 +6,9 @@ fault-tolerant family is tuned on **two** parameters only: omega, the bandwidth
 scale every family tunes, and K_O, its observer's gain. The other four stay at
 their ``for_robot`` values. The procedure is the benchmark's own
 (:func:`ftc_pin.studies.benchmark.tune.tune`): the same training set, objective,
-optimiser and boxes; 3 optimiser seeds; stop when the best cost has not improved
-for 10 trials, after at least 15 and at most 60. The preset is then judged on the
+optimiser, boxes and stopping rule (``tune.PATIENCE``, ``MIN_TRIALS``, ``TRIALS``,
+``SEEDS``: 3 optimiser seeds; stop when the best cost has not improved for 20
+trials, after at least 30 and at most 100). The preset is then judged on the
 benchmark's faithful-plant test set. It is compared pairwise with the rows that
 ``ftc-pin benchmark`` wrote to ``benchmark-out/held_out.csv``. Those rows must
 be sealed by this same code; the script refuses stale rows.
@@ -109,10 +110,10 @@ def main(argv: list[str] | None = None) -> None:
             [PLANT],
             args.out,
             controllers=[FTC],
-            trials=60,
-            seeds=3,
-            patience=10,
-            min_trials=15,
+            trials=tuning.TRIALS,
+            seeds=tuning.SEEDS,
+            patience=tuning.PATIENCE,
+            min_trials=tuning.MIN_TRIALS,
             workers=args.workers,
             command="python scripts/equal_params.py",
         )

@@ -21,6 +21,7 @@ import pytest
 from ftc_pin import FtcPinError
 from ftc_pin.cli import main
 from ftc_pin.exceptions import ArgumentError, CampaignError
+from ftc_pin.sim.scenario import Scenario
 from ftc_pin.studies.benchmark import evaluate
 from ftc_pin.studies.benchmark.cases import cases
 from ftc_pin.studies.benchmark.tune import MAX_TRIALS, tune
@@ -106,7 +107,10 @@ def test_a_signals_stop_the_runs_and_never_become_rows(tmp_path, monkeypatch):
     monkeypatch.setattr(ScenarioSpec, "scenario", interrupted)
     with pytest.raises(Interrupted):
         run_scenario(spec)
-    monkeypatch.setattr(evaluate.Scenario, "run", interrupted)
+    monkeypatch.undo()
+    monkeypatch.setattr(Scenario, "run", interrupted)  # inside the run, in both studies
+    with pytest.raises(Interrupted):
+        run_scenario(spec)
     case = cases("two_link", "ideal", "train")[0]
     with pytest.raises(Interrupted):
         evaluate.run_case(("CTC-PD", {}, case))

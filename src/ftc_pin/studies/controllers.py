@@ -9,17 +9,25 @@ variant) and a bound on the rate of its whole command
 ``ObserverCompensated(command_rate=)`` so that the observer sees the bound
 command). The benchmark's families (:mod:`ftc_pin.studies.benchmark.families`)
 and the campaigns' ``[[controllers]]`` (``observer``, ``command_rate``) are
-both assembled by :func:`assemble`.
+both assembled by :func:`assemble`, and both are described by one
+:class:`ControllerSpec` (a family's :meth:`~ftc_pin.studies.benchmark.families.Family.spec`,
+a campaign's ``[[controllers]]`` entry), built by :meth:`ControllerSpec.build`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
 from ..active import ObserverCompensated
 from ..control.base import Controller
 from ..control.rate import RateLimited
+from ..control.registry import build_controller
 from ..plant.actuators import Actuators
+from ..robot.model import Robot
 
-__all__ = ["assemble"]
+__all__ = ["ControllerSpec", "assemble"]
 
 
 def assemble(
@@ -42,3 +50,56 @@ def assemble(
     if command_rate is not None:
         return RateLimited(controller, command_rate)
     return controller
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A study's controller as plain data: a campaign's, or a benchmark family's with its
+    parameters.
+
+    Attributes:
+        name: the label in the table.
+        kind: a key of :data:`~ftc_pin.control.registry.CONTROLLER_KINDS`.
+        gains: a preset name of the kind's gains class, ``"for_robot"`` (the
+            kind's design from the robot's model, its scales in ``options``;
+            on a faithful plant it is given the loop's latency, as the
+            benchmark's families are) or a mapping of gain values.
+        options: keyword options of the controller (``law``, ``boundary_layer``, ...).
+        observer: the momentum observer's bandwidth K_O [1/s], fed forward (the
+            active variant, :class:`~ftc_pin.active.ObserverCompensated`, with the
+            plant's drive as its nominal model); None: none.
+        command_rate: the largest rate of the whole command [N m/s]
+            (:class:`~ftc_pin.control.rate.RateLimited`; the benchmark's families
+            use 800); None: unbounded.
+    """
+
+    name: str
+    kind: str
+    gains: str | Mapping[str, Any]
+    options: Mapping[str, Any] = field(default_factory=dict)
+    observer: float | None = None
+    command_rate: float | None = None
+
+    def build(
+        self,
+        robot: Robot,
+        dt: float,
+        *,
+        latency: float = 0.0,
+        drive: Actuators | None = None,
+    ) -> Controller:
+        """The controller for ``robot`` at ``dt``, assembled (:func:`assemble`).
+
+        ``latency`` [s]: the loop's latency, which bounds a ``for_robot``
+        bandwidth (:func:`~ftc_pin.control.workspace.design`; unless the
+        options give one); ``drive``: the nominal drive model the observer assumes.
+        """
+        options = dict(self.options)
+        if self.gains == "for_robot" and latency and "latency" not in options:
+            options["latency"] = latency
+        return assemble(
+            build_controller(self.kind, robot, dt, self.gains, options),
+            observer=self.observer,
+            drive=drive,
+            command_rate=self.command_rate,
+        )

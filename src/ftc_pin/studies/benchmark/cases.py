@@ -49,18 +49,27 @@ from ...disturbances import SigmoidFriction, SinusoidalVelocityDisturbance
 from ...exceptions import GainError
 from ...faults.spec import make_fault
 from ...plant.change import Payload
-from ...references import FadeOut, Sinusoid
+from ...references import FadeOut
 from ...robot.loading import example_robot_data_dir, load_robot
 from ...robot.model import Robot
 from .. import rigs
 from ..campaign.estimate import STEP_US, STEP_US_PER_DOF
+from ..campaign.spec import RobotSpec, ScenarioSpec
+from ..controllers import ControllerSpec
 from ..panda import PANDA_HOME
+from ..paths import DURATION, FADE, MOVE_UNTIL, REST, SPEED_SHARE, home_pose, multisine
 from ..rigs import Rig, build_rig
+from ..rows import Judging
 
 __all__ = [
     "BENCH_ROBOTS",
-    "Case",
+    "DURATION",
+    "FADE",
+    "MOVE_UNTIL",
     "PLANTS",
+    "REST",
+    "SPEED_SHARE",
+    "Case",
     "Rig",
     "bench_robot",
     "cases",
@@ -69,12 +78,7 @@ __all__ = [
 
 #: control period of every benchmark run [s]
 DT = 1e-3
-#: full-amplitude motion until [s], the fade to rest [s], the rest [s]
-MOVE_UNTIL, FADE, REST = 5.0, 1.0, 1.0
-DURATION = MOVE_UNTIL + FADE + REST
 PLANTS = ("ideal", "faithful", "faithful_limited")
-#: the largest share of a joint's URDF speed limit that a path asks for
-SPEED_SHARE = 0.5
 #: the arm whose disturbance the others' are scaled to (:func:`disturbance_of`)
 REFERENCE_ARM = "panda"
 #: the paper's disturbance amplitude [N m]
@@ -110,55 +114,38 @@ def bench_robot(key: str) -> BenchRobot:
         raise GainError("robot", key, f"one of {', '.join(BENCH_ROBOTS)}") from None
 
 
+#: gravity of every benchmark robot [m/s^2]
+GRAVITY = 9.81
+
+
+def _source(key: str) -> str:
+    """What :func:`~ftc_pin.load_robot` loads robot ``key`` from: a name or a URDF path."""
+    b = bench_robot(key)
+    return b.source if b.source in ("two_link", "panda", "ur5") else _erd(b.source)
+
+
 @lru_cache(maxsize=16)
 def model_of(key: str) -> Robot:
     """The controller's model of a benchmark robot (cached per process)."""
-    b = bench_robot(key)
-    source = b.source if b.source in ("two_link", "panda", "ur5") else _erd(b.source)
-    return load_robot(source, gravity=9.81)
+    return load_robot(_source(key), gravity=GRAVITY)
 
 
 def home_of(key: str) -> np.ndarray:
-    b, r = bench_robot(key), model_of(key)
-    if b.home is not None:
-        return np.array(b.home)
-    lo = np.where(np.isfinite(r.lower_position_limit), r.lower_position_limit, -np.pi)
-    hi = np.where(np.isfinite(r.upper_position_limit), r.upper_position_limit, np.pi)
-    return 0.5 * (lo + hi)
+    """The home pose of robot ``key``: its own, else the middle of its joint ranges."""
+    b = bench_robot(key)
+    return home_pose(model_of(key), b.home)
 
 
 @lru_cache(maxsize=64)
 def reference_of(key: str, path: int) -> FadeOut:
-    """Path ``path`` of robot ``key``: a seeded multi-sine about home, faded to rest.
+    """Path ``path`` of robot ``key`` about its home pose (:func:`..paths.multisine`).
 
-    Joint i moves by a_i sin(2 pi f_i t + phi_i) with a_i in [0.6, 1] of the
-    joint's amplitude (a quarter of its range, at most 0.35 rad), f_i in
-    [0.15, 0.35] Hz and phi_i in [0, 2 pi), all drawn from ``path``. Where the
-    path's peak speed (fade included) would pass :data:`SPEED_SHARE` of the
-    joint's URDF speed limit, a_i shrinks until it does not: the Kinova's
-    0.63 rad/s shoulders otherwise abort on the speed reflex before any fault.
-    No Panda, UR5 or two-link path is changed by this (their limits are 2.2 rad/s
-    and more, and their paths ask at most 0.8 rad/s: a third of the Panda's).
+    The Kinova's 0.63 rad/s shoulders would otherwise abort on the speed reflex
+    before any fault, so its amplitudes shrink to :data:`SPEED_SHARE` of the
+    limits; no Panda, UR5 or two-link path is changed by this (their limits are
+    2.2 rad/s and more, and their paths ask at most 0.8 rad/s: a third of the Panda's).
     """
-    r = model_of(key)
-    home = home_of(key)
-    lo = np.where(np.isfinite(r.lower_position_limit), r.lower_position_limit, -np.pi)
-    hi = np.where(np.isfinite(r.upper_position_limit), r.upper_position_limit, np.pi)
-    room = np.minimum(home - lo, hi - home)
-    amp_max = np.minimum(0.25 * (hi - lo), np.minimum(0.35, 0.8 * room))
-    rng = np.random.default_rng([7, path])
-    amp = amp_max * rng.uniform(0.6, 1.0, r.nv)
-    freq = rng.uniform(0.15, 0.35, r.nv)
-    phase = rng.uniform(0.0, 2 * np.pi, r.nv)
-    ref = FadeOut(Sinusoid(amp, freq, phase, home), home, MOVE_UNTIL, FADE)
-    # the path is linear in a_i about home: scale the joints that are too fast
-    peak = np.abs(ref.sample(np.arange(0.0, DURATION, DT))[1]).max(axis=0)
-    room = SPEED_SHARE * r.velocity_limit
-    fast = np.isfinite(room) & (peak > room)
-    if not fast.any():
-        return ref
-    amp = np.where(fast, amp * room / np.where(fast, peak, 1.0), amp)
-    return FadeOut(Sinusoid(amp, freq, phase, home), home, MOVE_UNTIL, FADE)
+    return multisine(model_of(key), path, home_of(key))
 
 
 #: the payloads: (mass [kg], centre of mass [m] in the payload link's frame);
@@ -246,6 +233,65 @@ class Case:
 
     def rig(self) -> Rig:
         return rig_of(self.robot, self.plant, self.split, self.payload, self.spread, self.seed)
+
+    def spec(
+        self,
+        controller: ControllerSpec,
+        judging: Judging | None = None,
+        healthy_from: float = 0.5,
+    ) -> ScenarioSpec:
+        """This run of ``controller`` as a campaign scenario: the one scenario description.
+
+        Its robot is the benchmark's model with the path as a ``multisine``
+        reference about the home pose, started on it; its plant the
+        :func:`rig_of` of this case (``preset``, ``payload``, ``spread``,
+        ``friction`` and ``seed``; ``{}`` on the ideal plant); its fault, the
+        disturbance, the period and the duration this case's, judged by
+        ``judging`` (default: :class:`~ftc_pin.studies.rows.Judging`'s) with healthy
+        runs from ``healthy_from``. The campaign's
+        :func:`~ftc_pin.studies.campaign.run.run_scenario` runs it.
+        """
+        b = bench_robot(self.robot)
+        plant: dict = {}
+        if self.plant != "ideal":
+            if self.plant not in PLANTS:
+                raise GainError("plant", self.plant, f"one of {', '.join(PLANTS)}")
+            mass, com = PAYLOADS[self.split][self.payload]
+            plant = {
+                "preset": self.plant,
+                "payload": {"link": b.payload_link, "mass": mass, "com": list(com)},
+                "spread": self.spread,
+                "friction": "panda" if self.robot == "panda" else "none",
+                "seed": self.seed,
+            }
+        judging = judging or Judging()
+        faulted = self.joint is not None
+        return ScenarioSpec(
+            robot=RobotSpec(
+                source=_source(self.robot),
+                gravity=GRAVITY,
+                reference={
+                    "kind": "multisine",
+                    "path": self.path,
+                    "home": [float(x) for x in home_of(self.robot)],
+                },
+                start_on_reference=True,
+                plant=plant,
+            ),
+            controller=controller,
+            fault_kind="loss_of_effectiveness" if faulted else None,
+            fault_joint=model_of(self.robot).joint_names[self.joint] if faulted else None,
+            factor=self.factor if faulted else None,
+            onset=self.onset if faulted else None,
+            duration=DURATION,
+            dt=DT,
+            disturbance={"kind": "sinusoidal_velocity", "amplitude": disturbance_of(self.robot)},
+            position_band=judging.position_band,
+            speed_band=judging.speed_band,
+            min_hold=judging.min_hold,
+            healthy_from=healthy_from,
+            label=f"{controller.name} on {self.label}",
+        )
 
 
 @lru_cache(maxsize=32)

@@ -27,7 +27,7 @@ from .curves import tuning_figure
 from .families import DEFAULT_FAMILIES, FAMILIES
 from .page import write_report
 from .report import evaluate_all, summarize
-from .tune import MAX_TRIALS, load_presets, tune, tuning_plan
+from .tune import MAX_TRIALS, MIN_TRIALS, PATIENCE, SEEDS, TRIALS, load_presets, tune, tuning_plan
 
 __all__ = ["add_parsers"]
 
@@ -87,23 +87,27 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--trials",
         type=_trials,
-        default=60,
-        help=f"most trials per controller and seed, at most {MAX_TRIALS} (default: 60)",
+        default=TRIALS,
+        help=f"most trials per controller and seed, at most {MAX_TRIALS} (default: {TRIALS})",
     )
     p.add_argument(
         "--patience",
         type=positive_int,
-        default=10,
-        help="stop a tuning when its best cost has not improved for this many trials (default: 10)",
+        default=PATIENCE,
+        help="stop a tuning when its best cost has not improved for this many trials "
+        f"(default: {PATIENCE})",
     )
     p.add_argument(
         "--min-trials",
         type=positive_int,
-        default=15,
-        help="but not before this many trials (default: 15)",
+        default=MIN_TRIALS,
+        help=f"but not before this many trials (default: {MIN_TRIALS})",
     )
     p.add_argument(
-        "--seeds", type=positive_int, default=3, help="optimiser seeds per controller (default: 3)"
+        "--seeds",
+        type=positive_int,
+        default=SEEDS,
+        help=f"optimiser seeds per controller (default: {SEEDS})",
     )
     p.add_argument("--seed", type=seed, default=0, help="the first optimiser seed (0 to 2**32 - 1)")
 

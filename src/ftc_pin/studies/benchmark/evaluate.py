@@ -21,17 +21,12 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-from ...analysis.feasibility import check_feasible
-from ...exceptions import DivergenceError
-from ...sim.result import SimulationResult
-from ...sim.scenario import Scenario
-from ..rows import METRICS, REST_AFTER, Judging, Window, cost, failure
-from ..rows import judge as judge_row
-from ..runner import Interrupted
-from .cases import DT, DURATION, FADE, MOVE_UNTIL, Case, model_of
+from ..campaign.run import run_scenario
+from ..rows import METRICS, REST_AFTER, Judging, Window, cost
+from .cases import FADE, MOVE_UNTIL, Case
 from .families import family
 
-__all__ = ["BANDS", "DIVERGED_RAD", "JUDGING", "cost", "judge", "run_case"]
+__all__ = ["BANDS", "DIVERGED_RAD", "JUDGING", "WINDOW", "cost", "run_case"]
 
 #: how the benchmark judges a run (the one row schema's defaults)
 JUDGING = Judging()
@@ -46,28 +41,16 @@ DIVERGED_RAD = JUDGING.diverged
 WINDOW = Window(HEALTHY_FROM, MOVE_UNTIL, MOVE_UNTIL + FADE + REST_AFTER)
 
 
-def judge(res: SimulationResult, case: Case) -> dict[str, Any]:
-    """The row's metric columns of a finished (or stopped) run of ``case``."""
-    if case.joint is None:
-        return judge_row(res, WINDOW, judging=JUDGING)
-    return judge_row(
-        res,
-        WINDOW,
-        onset=case.onset,
-        fault=(case.joint, "loss_of_effectiveness", case.factor),
-        judging=JUDGING,
-    )
-
-
 def run_case(args: tuple[str, Mapping[str, float], Case]) -> dict[str, Any]:
-    """Simulate ``family(name).make(...)`` with ``params`` on ``case``; return its row."""
+    """Run ``family(name)`` with ``params`` on ``case``; return its row.
+
+    The run is the campaign scenario :meth:`Case.spec` describes, run by the
+    campaign's :func:`~ftc_pin.studies.campaign.run.run_scenario`: the benchmark is
+    a campaign plus the tuner. The row is the case's columns, then the scenario
+    row's feasibility and metric columns, the tuning ``cost`` and ``wall_time``.
+    """
     name, params, case = args
     t0 = time.perf_counter()
-    model = model_of(case.robot)
-    rig = case.rig()
-    ref = case.reference()
-    faults = case.faults()
-    feas = check_feasible(rig.plant, ref, faults, DURATION, disturbance=rig.disturbance)
     row: dict[str, Any] = {
         "robot": case.robot,
         "plant": case.plant,
@@ -82,37 +65,10 @@ def run_case(args: tuple[str, Mapping[str, float], Case]) -> dict[str, Any]:
         "payload": case.payload,
         "spread": case.spread,
         "healthy": case.joint is None,
-        "feasible": feas.recoverable,
-        "why": feas.reason,
-        **METRICS,
     }
-    q0, v0, _ = ref.evaluate(0.0)
-    try:
-        ctrl = family(name).make(model, DT, params, latency=rig.latency, drive=rig.actuators)
-        scenario = Scenario(
-            robot=model,
-            controller=ctrl,
-            reference=ref,
-            duration=DURATION,
-            dt=DT,
-            faults=faults,
-            disturbance=rig.disturbance,
-            q0=q0,
-            v0=v0,
-            plant=rig.plant,
-            actuators=rig.actuators,
-            sensors=rig.sensors,
-            safety=rig.safety,
-            robot_gravity=rig.robot_gravity,
-            name=f"{name} on {case.label}",
-        )
-        row.update(judge(scenario.run(progress=False), case))
-    except DivergenceError as exc:
-        row.update(failure("diverged", str(exc), JUDGING))
-    except Interrupted:  # a signal stops the tuning or the evaluation: no row for this run
-        raise
-    except Exception as exc:  # a failed run is a row; the report counts it as a failure
-        row.update(failure("failed", f"{type(exc).__name__}: {exc}", JUDGING))
+    ran = run_scenario(case.spec(family(name).spec(params), JUDGING, HEALTHY_FROM))
+    row["feasible"], row["why"] = ran["feasible"], ran["why"]
+    row.update({k: ran[k] for k in METRICS})
     row["cost"] = cost(row)
     row["wall_time"] = time.perf_counter() - t0
     return row

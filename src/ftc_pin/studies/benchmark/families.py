@@ -40,11 +40,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from ...control.base import Controller
-from ...control.registry import build_controller
 from ...exceptions import GainError
 from ...plant.actuators import Actuators
 from ...robot.model import Robot
-from ..controllers import assemble
+from ..controllers import ControllerSpec
 
 __all__ = ["COMMAND_RATE", "DEFAULT_FAMILIES", "DESIGN", "FAMILIES", "Family", "family"]
 
@@ -80,6 +79,31 @@ class Family:
     passive_ftc: bool = False
     active: bool = False
 
+    def spec(self, params: Mapping[str, float] | None = None) -> ControllerSpec:
+        """The family with ``params`` (defaults: for_robot) as a study's controller description.
+
+        A benchmark run is a campaign scenario with this controller
+        (:meth:`~ftc_pin.studies.benchmark.cases.Case.spec`).
+        """
+        p = {k: v[2] for k, v in self.space.items()}
+        p.update(params or {})
+        unknown = sorted(set(p) - set(self.space))
+        if unknown:
+            raise GainError(f"params.{unknown[0]}", p[unknown[0]], f"one of {list(self.space)}")
+        opts: dict[str, object] = {
+            self.options[k]: float(v) for k, v in p.items() if k in self.options
+        }
+        opts.update(DESIGN)
+        opts.update(self.fixed)
+        return ControllerSpec(
+            self.name,
+            self.kind,
+            "for_robot",
+            opts,
+            observer=float(p["K_O"]) if self.active else None,
+            command_rate=COMMAND_RATE,
+        )
+
     def make(
         self,
         robot: Robot,
@@ -93,21 +117,10 @@ class Family:
 
         ``latency`` [s]: the loop's latency, which bounds the bandwidth (see
         :func:`~ftc_pin.control.workspace.design`); ``drive``: the nominal drive
-        model an active family's observer assumes.
+        model an active family's observer assumes. The same as
+        ``self.spec(params).build(robot, dt, latency=latency, drive=drive)``.
         """
-        p = {k: v[2] for k, v in self.space.items()}
-        p.update(params or {})
-        unknown = sorted(set(p) - set(self.space))
-        if unknown:
-            raise GainError(f"params.{unknown[0]}", p[unknown[0]], f"one of {list(self.space)}")
-        opts = {self.options[k]: float(v) for k, v in p.items() if k in self.options}
-        opts.update(DESIGN)
-        opts.update(self.fixed)
-        if latency:
-            opts["latency"] = latency
-        ctrl = build_controller(self.kind, robot, dt, "for_robot", opts)
-        observer = float(p["K_O"]) if self.active else None
-        return assemble(ctrl, observer=observer, drive=drive, command_rate=COMMAND_RATE)
+        return self.spec(params).build(robot, dt, latency=latency, drive=drive)
 
 
 # the boxes, widened where the 0.2 tuning bound at an edge (omega at its 4.0 ceiling, the
@@ -115,7 +128,10 @@ class Family:
 # laws (wider boundary layers), where the second benchmark's bound (rho at its
 # 0.1 floor, beta at its 1.0 ceiling, K_O at its 200 ceiling), and where the third
 # bound (omega at 5.91 of its 6 ceiling, rho at 0.0217 of its 0.02 floor, SMC's
-# robust fraction at 0.471 of its 0.5 ceiling); with the uniform design, omega
+# robust fraction at 0.471 of its 0.5 ceiling), and where the fourth bound (the
+# per-joint DSMC + observer's beta at 4.08 of its 5 ceiling, K0 at 0.0435 of its 0.05
+# ceiling; SMC's robust at 0.952 of 1.0 is left: its robust gain is then the whole
+# effort, a physical ceiling); with the uniform design, omega
 # scales the smallest per-joint bandwidth (22 rad/s on the faithful Panda), the
 # same for every family
 _OMEGA = (0.2, 12.0, 1.0)
@@ -123,8 +139,8 @@ _KO = (2.0, 500.0, 30.0)  # at most half the 1 kHz sampling rate (the observer's
 _DSMC_SPACE = {
     "omega": _OMEGA,
     "rho": (0.002, 5.0, 1.0),
-    "beta": (1e-3, 5.0, 0.1),
-    "K0": (1e-5, 0.05, 0.005),
+    "beta": (1e-3, 50.0, 0.1),
+    "K0": (1e-5, 0.5, 0.005),
     "layer": (1.0, 40.0, 2.0),
 }
 _PD = {"omega": "omega_scale", "zeta": "zeta"}

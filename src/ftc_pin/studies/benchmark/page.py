@@ -264,7 +264,11 @@ def write_report(
         "",
         "- Scenarios: `ftc_pin.studies.benchmark.cases` (paths, plants, payloads, the "
         "disjoint training and test sets); faults are loss-of-effectiveness steps on every "
-        "joint. The plants, and the sources of their figures, are in its docstring.",
+        "joint. The plants, and the sources of their figures, are in its docstring. "
+        "Every run is a campaign scenario (`Case.spec`: a `multisine` reference, the "
+        "plant table, the fault; `Family.spec`: the controller), run by the campaign's "
+        "`run_scenario` and judged by the one row schema: the benchmark is a campaign plus "
+        "the tuner (`docs/campaigns.md`).",
         f"- Paths: a seeded multi-sine about the home pose until {_cases.MOVE_UNTIL:g} s, "
         f"a minimum-jerk fade to rest over {_cases.FADE:g} s, then {_cases.REST:g} s at rest. "
         f"Training: one healthy run and a fault of e = {_cases.TRAIN_FACTOR:g} at "

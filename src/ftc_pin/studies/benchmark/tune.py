@@ -51,6 +51,10 @@ from .families import FAMILIES, family
 
 __all__ = [
     "MAX_TRIALS",
+    "MIN_TRIALS",
+    "PATIENCE",
+    "SEEDS",
+    "TRIALS",
     "OBJECTIVE",
     "FamilyTuning",
     "load_presets",
@@ -61,6 +65,11 @@ __all__ = [
 
 #: the largest tuning budget per controller (each trial runs every training case)
 MAX_TRIALS = 100_000
+#: the benchmark's stopping rule (``ftc-pin benchmark`` and ``ftc-pin tune``'s defaults):
+#: stop when the best cost has not improved for PATIENCE trials, after at least
+#: MIN_TRIALS, at most TRIALS; SEEDS optimiser seeds per controller. It was 10, 15 and
+#: 60 until the fourth tuning, whose SMC seeds ended at costs 0.210, 0.006 and 0.211
+PATIENCE, MIN_TRIALS, TRIALS, SEEDS = 20, 30, 100, 3
 
 OBJECTIVE = (
     "mean over the training cases of: worst |z| from the fault onset to the end of the "

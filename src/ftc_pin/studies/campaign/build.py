@@ -18,6 +18,7 @@ from ...references import MinimumJerkPath, Reference, Sinusoid
 from ...robot.loading import load_robot
 from ...robot.model import Robot
 from ..panda import PANDA_WAYPOINTS
+from ..paths import multisine
 from ..rigs import Rig, build_rig, true_arm
 from .values import PLANT_PRESETS
 
@@ -65,6 +66,12 @@ def plant_label(spec: Any) -> str:
     return label
 
 
+@lru_cache(maxsize=32)
+def _true_arm(model: Robot, payload: Payload | None, spread: int | None) -> Robot:
+    """:func:`..rigs.true_arm`, cached per process (a run's plant is built once per arm)."""
+    return true_arm(model, payload, spread)
+
+
 def rig(spec: Any, arm: Robot, dt: float, disturbance: Mapping[str, Any] | None) -> Rig:
     """The plant of a robot's runs, by the one plant builder (:func:`..rigs.build_rig`)."""
     p = dict(spec.plant)
@@ -99,7 +106,7 @@ def rig(spec: Any, arm: Robot, dt: float, disturbance: Mapping[str, Any] | None)
             name,
             dt,
             disturbance=dist,
-            arm=true_arm(arm, payload, spread),
+            arm=_true_arm(arm, payload, spread),
             friction=friction,
             seed=int(p.get("seed", 0)),
         )
@@ -120,4 +127,6 @@ def reference(spec: Any, arm: Robot) -> Reference:
         return Sinusoid.paper()
     if kind == "sinusoid":
         return Sinusoid(n=arm.nv, **ref)
+    if kind == "multisine":
+        return multisine(arm, int(ref["path"]), ref.get("home"))
     return MinimumJerkPath(PANDA_WAYPOINTS, ref.get("segment", 2.5))

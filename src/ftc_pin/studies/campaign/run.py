@@ -34,9 +34,10 @@ __all__ = ["CampaignResult", "run_campaign", "run_scenario", "scenario_digest"]
 
 
 def scenario_digest(spec: ScenarioSpec) -> str:
-    """The SHA-256 of a scenario's full recipe (every field but ``keep_series``)."""
+    """The SHA-256 of a scenario's full recipe (every field but ``keep_series`` and ``label``)."""
     d = asdict(spec)
     d.pop("keep_series")
+    d.pop("label")
     return digest(d)
 
 

@@ -56,7 +56,7 @@ from ...exceptions import CampaignError, FtcPinError
 from ...faults.spec import make_fault
 from ...sim.loop import check_loop
 from ...sim.scenario import Scenario
-from ..controllers import assemble
+from ..controllers import ControllerSpec
 from ..rows import Judging, Window, window_of
 from .build import plant_label as _plant_label
 from .build import reference as _reference
@@ -134,34 +134,6 @@ class RobotSpec:
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
-    """A controller of the campaign.
-
-    Attributes:
-        name: the label in the table.
-        kind: a key of :data:`~ftc_pin.control.registry.CONTROLLER_KINDS`.
-        gains: a preset name of the kind's gains class, ``"for_robot"`` (the
-            kind's design from the robot's model, its scales in ``options``;
-            on a faithful plant it is given the loop's latency, as the
-            benchmark's families are) or a mapping of gain values.
-        options: keyword options of the controller (``law``, ``boundary_layer``, ...).
-        observer: the momentum observer's bandwidth K_O [1/s], fed forward (the
-            active variant, :class:`~ftc_pin.active.ObserverCompensated`, with the
-            plant's drive as its nominal model); None: none.
-        command_rate: the largest rate of the whole command [N m/s]
-            (:class:`~ftc_pin.control.rate.RateLimited`; the benchmark's families
-            use 800); None: unbounded.
-    """
-
-    name: str
-    kind: str
-    gains: str | Mapping[str, Any]
-    options: Mapping[str, Any] = field(default_factory=dict)
-    observer: float | None = None
-    command_rate: float | None = None
-
-
-@dataclass(frozen=True)
 class FaultSet:
     """The faults to try: a grid (joints x factors x onsets) and/or random samples.
 
@@ -191,7 +163,13 @@ class FaultSet:
 
 @dataclass(frozen=True)
 class ScenarioSpec:
-    """One run of a campaign: plain data, picklable, with a stable ``id``."""
+    """One run of a campaign, or of the benchmark (its ``Case.spec``): plain data,
+    picklable, with a stable ``id``.
+
+    ``keep_series`` (store the run's time series) and ``label`` (the run's name in
+    its messages; default: controller, robot and fault kind) do not change the
+    run, so neither is part of its ``id``.
+    """
 
     robot: RobotSpec
     controller: ControllerSpec
@@ -207,6 +185,7 @@ class ScenarioSpec:
     min_hold: float = 1.0
     healthy_from: float = HEALTHY_FROM
     keep_series: bool = False
+    label: str = ""
 
     def scenario(self) -> Scenario:
         """The :class:`~ftc_pin.Scenario` this spec describes (robots are cached per process)."""
@@ -214,15 +193,7 @@ class ScenarioSpec:
         robot = _robot(r.source, r.gravity, tuple(r.locked_joints))
         rig = _rig(r, robot, self.dt, self.disturbance)
         c = self.controller
-        options = dict(c.options)
-        if c.gains == "for_robot" and rig.latency and "latency" not in options:
-            options["latency"] = rig.latency
-        ctrl = assemble(
-            build_controller(c.kind, robot, self.dt, c.gains, options),
-            observer=c.observer,
-            drive=rig.actuators,
-            command_rate=c.command_rate,
-        )
+        ctrl = c.build(robot, self.dt, latency=rig.latency, drive=rig.actuators)
         ref = _reference(r, robot)
         faults = ()
         if self.fault_kind is not None:
@@ -246,7 +217,7 @@ class ScenarioSpec:
             engine=r.engine,
             safety=rig.safety,
             robot_gravity=rig.robot_gravity,
-            name=f"{c.name} on {r.source}, {self.fault_kind or 'healthy'}",
+            name=self.label or f"{c.name} on {r.source}, {self.fault_kind or 'healthy'}",
         )
 
     def judging(self) -> tuple[Judging, Window]:
@@ -263,6 +234,7 @@ class ScenarioSpec:
         """A hash of everything that defines the run (for resuming)."""
         d = asdict(self)
         d.pop("keep_series")
+        d.pop("label")
         blob = json.dumps(d, sort_keys=True, default=str)
         return hashlib.sha1(blob.encode()).hexdigest()[:16]
 

@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 #: references a campaign's robot may track
-REFERENCE_KINDS = ("paper", "sinusoid", "panda_path")
+REFERENCE_KINDS = ("paper", "sinusoid", "panda_path", "multisine")
 
 #: the true plants a campaign's robot may have (the one plant builder's, :mod:`..rigs`)
 PLANT_PRESETS = RIG_PRESETS
@@ -58,8 +58,12 @@ REFERENCE_KEYS: Mapping[str, tuple[str, ...]] = {
     "paper": (),
     "sinusoid": ("amplitude", "frequency", "phase", "offset"),
     "panda_path": ("segment",),
+    "multisine": ("path", "home"),
 }
-_REFERENCE_REQUIRED: Mapping[str, tuple[str, ...]] = {"sinusoid": ("amplitude", "frequency")}
+_REFERENCE_REQUIRED: Mapping[str, tuple[str, ...]] = {
+    "sinusoid": ("amplitude", "frequency"),
+    "multisine": ("path",),
+}
 
 
 def _shown(value: Any) -> str:
@@ -221,7 +225,11 @@ def reference_table(value: Any, key: str) -> Mapping[str, Any]:
     ``paper`` takes none; ``sinusoid`` takes ``amplitude`` and ``frequency``
     (required), ``phase`` and ``offset`` (numbers or lists of numbers, per
     joint; :class:`~ftc_pin.references.Sinusoid`); ``panda_path`` takes
-    ``segment`` (seconds per segment, > 0). Returned unchanged (scenario ids hash it).
+    ``segment`` (seconds per segment, > 0); ``multisine`` (the benchmark's paths,
+    :func:`~ftc_pin.studies.paths.multisine`) takes ``path`` (its seed, a whole
+    number >= 0, required) and ``home`` (the pose it moves about [rad], one per
+    joint; default: the middle of the joint ranges). Returned unchanged (scenario
+    ids hash it).
     """
     ref = table(value, key)
     kind = text(
@@ -239,14 +247,19 @@ def reference_table(value: Any, key: str) -> Mapping[str, Any]:
     for k, v in ref.items():
         if k == "kind":
             continue
-        if k == "frequency":
+        if k == "path":
+            whole(v, f"{key}.{k}")
+        elif k == "frequency":
             _number_or_numbers(v, f"{key}.{k}", minimum=0.0, unit="Hz")
         elif k == "segment":
             _number_or_numbers(v, f"{key}.{k}", above=0.0, unit="s")
         else:
             _number_or_numbers(v, f"{key}.{k}", unit="rad")
     for k in _REFERENCE_REQUIRED.get(kind, ()):
-        need(ref, k, key, f"a number or a list of numbers for a {kind} reference")
+        what = "a number or a list of numbers"
+        if k == "path":
+            what = "a whole number >= 0 (the path's seed)"
+        need(ref, k, key, f"{what} for a {kind} reference")
     return value
 
 

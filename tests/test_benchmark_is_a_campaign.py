@@ -1,0 +1,224 @@
+"""The benchmark is a campaign plus the tuner (issue 18, item 7): one scenario description.
+
+A benchmark case is a :class:`~ftc_pin.studies.campaign.spec.ScenarioSpec`
+(``Case.spec``), a family with its parameters a
+:class:`~ftc_pin.studies.controllers.ControllerSpec` (``Family.spec``), and the
+benchmark's row is the campaign's ``run_scenario`` row with the case's columns.
+A campaign written in TOML can name the benchmark's paths
+(``reference = { kind = "multisine", path = N }``) and so run its scenarios.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ftc_pin.active import ObserverCompensated
+from ftc_pin.control.rate import RateLimited
+from ftc_pin.exceptions import CampaignError, GainError
+from ftc_pin.studies import paths
+from ftc_pin.studies.benchmark import evaluate as ev
+from ftc_pin.studies.benchmark.cases import (
+    DT,
+    DURATION,
+    PAYLOADS,
+    cases,
+    disturbance_of,
+    home_of,
+    model_of,
+    reference_of,
+)
+from ftc_pin.studies.benchmark.families import COMMAND_RATE, FAMILIES, family
+from ftc_pin.studies.campaign.run import run_scenario
+from ftc_pin.studies.campaign.toml import campaign_from_dict
+from ftc_pin.studies.controllers import ControllerSpec
+
+GRID = np.arange(0.0, DURATION, 1e-2)
+
+
+def _same_reference(a, b) -> None:
+    for x, y in zip(a.sample(GRID), b.sample(GRID), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def _test_fault(robot: str, plant: str, joint: int):
+    return next(c for c in cases(robot, plant, "test") if c.joint == joint)
+
+
+@pytest.mark.parametrize("robot", ["panda", "kinova", "two_link"])
+def test_the_multisine_path_is_the_benchmarks_path(robot):
+    _same_reference(paths.multisine(model_of(robot), 8, home_of(robot)), reference_of(robot, 8))
+
+
+def test_a_case_spec_builds_the_cases_plant_reference_fault_and_controller():
+    case = _test_fault("panda", "faithful", 3)
+    params = {"omega": 2.0, "K_O": 50.0}
+    spec = case.spec(family("CTC-PD + observer").spec(params))
+    s = spec.scenario()
+    rig = case.rig()
+    assert s.actuators == rig.actuators and s.sensors == rig.sensors
+    assert s.safety == rig.safety and s.robot_gravity is rig.robot_gravity
+    assert s.plant.nv == 7 and s.plant is not s.robot  # the true arm, not the model
+    assert np.allclose(
+        s.plant.mass_matrix(home_of("panda")), rig.plant.mass_matrix(home_of("panda"))
+    )
+    _same_reference(s.reference, case.reference())
+    q0, v0, _ = case.reference().evaluate(0.0)
+    np.testing.assert_array_equal(s.q0, q0)
+    np.testing.assert_array_equal(s.v0, v0)
+    (f,) = s.faults
+    assert (f.joint, spec.factor, spec.onset) == ("panda_joint4", case.factor, case.onset)
+    assert s.duration == DURATION and s.dt == DT
+    v = np.linspace(-0.5, 0.7, 7)  # the Panda's friction and the disturbance, both
+    np.testing.assert_array_equal(
+        s.disturbance(1.0, home_of("panda"), v), rig.disturbance(1.0, home_of("panda"), v)
+    )
+    assert np.any(s.disturbance(1.0, home_of("panda"), v) != 0.2 * np.sin(v))
+    assert isinstance(s.controller, ObserverCompensated)
+    assert np.all(s.controller.observer.gain == 50.0)
+    assert case.label in s.name
+    judging, window = spec.judging()
+    assert judging == ev.JUDGING and window == ev.WINDOW
+
+
+def test_a_healthy_ideal_case_has_no_fault_and_the_ideal_plant():
+    case = cases("panda", "ideal", "test")[0]
+    spec = case.spec(family("CTC-PD").spec())
+    assert spec.fault_kind is None and spec.robot.plant == {}
+    s = spec.scenario()
+    assert s.faults == () and s.actuators is None and s.safety is None
+    assert isinstance(s.controller, RateLimited)
+
+
+def test_a_campaign_written_by_hand_is_the_benchmarks_scenario():
+    """The same recipe, hence the same scenario id, from a TOML-shaped campaign."""
+    case = _test_fault("panda", "faithful", 1)
+    mass, com = PAYLOADS["test"][case.payload]
+    pid = family("CTC-PID").spec({"omega": 1.5, "ki": 0.3})
+    d = {
+        "campaign": {
+            "name": "bench",
+            "duration": DURATION,
+            "dt": DT,
+            "min_hold": ev.JUDGING.min_hold,
+            "position_band": ev.JUDGING.position_band,
+            "speed_band": ev.JUDGING.speed_band,
+            "healthy_from": ev.HEALTHY_FROM,
+        },
+        "robots": [
+            {
+                "source": "panda",
+                "gravity": 9.81,
+                "reference": {
+                    "kind": "multisine",
+                    "path": case.path,
+                    "home": [float(x) for x in home_of("panda")],
+                },
+                "start_on_reference": True,
+                "plant": {
+                    "preset": "faithful",
+                    "payload": {"link": "panda_link7", "mass": mass, "com": list(com)},
+                    "spread": case.spread,
+                    "friction": "panda",
+                    "seed": case.seed,
+                },
+            }
+        ],
+        "controllers": [
+            {
+                "name": pid.name,
+                "kind": pid.kind,
+                "gains": "for_robot",
+                "options": dict(pid.options),
+                "command_rate": COMMAND_RATE,
+            }
+        ],
+        "faults": {"joints": ["panda_joint2"], "factors": [case.factor], "onsets": [case.onset]},
+        "disturbance": {"kind": "sinusoidal_velocity", "amplitude": disturbance_of("panda")},
+    }
+    (ours,) = campaign_from_dict(d).scenarios()
+    assert ours.id == case.spec(pid, ev.JUDGING, ev.HEALTHY_FROM).id
+
+
+def test_a_benchmark_row_is_the_campaign_row_with_the_cases_columns():
+    case = cases("two_link", "faithful", "train")[1]
+    row = ev.run_case(("DSMC per joint", {"omega": 1.2}, case))
+    ran = run_scenario(case.spec(family("DSMC per joint").spec({"omega": 1.2})))
+    assert row["status"] == ran["status"] == "ok", (row["error"], ran["error"])
+    for k in ("recovered", "rms_motion", "worst_motion", "max_rate", "feasible", "xi_hat_end"):
+        assert row[k] == ran[k] or (math.isnan(row[k]) and math.isnan(ran[k])), k
+    assert (row["robot"], row["plant"], row["joint"]) == ("two_link", "faithful", case.joint)
+    assert row["cost"] == pytest.approx(ran["worst_motion"] + (0.0 if ran["recovered"] else 1.0))
+
+
+@pytest.mark.parametrize("name", sorted(FAMILIES))
+def test_a_familys_spec_builds_what_make_builds(name):
+    fam = family(name)
+    model = model_of("two_link")
+    params = {k: math.sqrt(lo * hi) for k, (lo, hi, _) in fam.space.items()}
+    spec = fam.spec(params)
+    assert isinstance(spec, ControllerSpec) and spec.gains == "for_robot"
+    assert spec.command_rate == COMMAND_RATE
+    assert (spec.observer is not None) is fam.active
+    a = fam.make(model, DT, params, latency=0.003)
+    b = spec.build(model, DT, latency=0.003)
+    assert type(a) is type(b)
+    q = np.array([0.3, -0.2])
+    for ctrl in (a, b):
+        ctrl.reset()
+    for _ in range(3):  # a few periods: the states (integrators, observer, rate bound) too
+        ua = a.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
+        ub = b.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
+        np.testing.assert_array_equal(ua, ub)
+
+
+def test_a_familys_spec_refuses_an_unknown_parameter_naming_it():
+    with pytest.raises(GainError, match=r"params.gamma"):
+        family("SMC").spec({"gamma": 1.0})
+
+
+def _multisine_campaign(reference: dict) -> dict:
+    return {
+        "campaign": {"name": "m", "duration": DURATION, "dt": DT, "min_hold": 0.5},
+        "robots": [{"source": "panda", "reference": reference, "start_on_reference": True}],
+        "controllers": [{"name": "PD", "kind": "computed_torque", "gains": "for_robot"}],
+        "faults": {"healthy": True},
+    }
+
+
+def test_a_campaign_multisine_without_home_moves_about_the_middle_of_the_ranges():
+    (s,) = campaign_from_dict(_multisine_campaign({"kind": "multisine", "path": 3})).scenarios()
+    r = model_of("panda")
+    middle = 0.5 * (r.lower_position_limit + r.upper_position_limit)
+    _same_reference(s.scenario().reference, paths.multisine(r, 3, middle))
+    np.testing.assert_array_equal(s.scenario().reference.center, middle)
+
+
+@pytest.mark.parametrize(
+    "reference, match",
+    [
+        ({"kind": "multisine"}, r"path.*whole number >= 0.*multisine"),
+        ({"kind": "multisine", "path": -1}, r"reference.path = -1.*whole number >= 0"),
+        ({"kind": "multisine", "path": 1.5}, r"reference.path = 1.5"),
+        ({"kind": "multisine", "path": 1, "segment": 2.0}, r"unknown key.*'segment'.*home, path"),
+        ({"kind": "multisine", "path": 1, "home": "up"}, r"reference.home = 'up'"),
+    ],
+)
+def test_a_bad_multisine_reference_is_refused_naming_the_key(reference, match):
+    with pytest.raises(CampaignError, match=match):
+        campaign_from_dict(_multisine_campaign(reference))
+
+
+@pytest.mark.parametrize(
+    "home, match",
+    [
+        ([0.0] * 6, r"home.*7 finite joint positions"),
+        ([0.0, -0.3, 0.0, 1.0, 0.0, 1.8, 0.8], r"home\[3\] = 1.0.*panda_joint4's range"),
+    ],
+)
+def test_a_home_the_arm_cannot_take_is_refused_before_any_run(home, match):
+    c = campaign_from_dict(_multisine_campaign({"kind": "multisine", "path": 1, "home": home}))
+    with pytest.raises(CampaignError, match=match):
+        c.check()
