@@ -250,16 +250,13 @@ def fault_runs(th, workers: int, joints=range(7), onsets=ONSETS) -> list[dict]:
     return sorted(out, key=lambda r: (r["joint"], r["onset"]))
 
 
-def _armed_per_chunk() -> float:
-    """The armed time of one healthy chunk [s]: the detector is disarmed for the start-up."""
-    return int(round(CHUNK / (3 * SEGMENT))) * 3 * SEGMENT - SKIP
-
-
 def healthy_chunks(
     th, workers: int, hours: float, budget: float | None, log
-) -> tuple[list[dict], float]:
+) -> tuple[list[dict], float, bool]:
+    """The healthy test's chunks, its wall time and whether ``budget`` cut it short."""
     cycles = int(round(CHUNK / (3 * SEGMENT)))
-    n = max(1, int(math.ceil(hours * 3600 / _armed_per_chunk() - 1e-9)))
+    armed = cycles * 3 * SEGMENT - SKIP  # the detector is disarmed for the start-up
+    n = max(1, int(math.ceil(hours * 3600 / armed - 1e-9)))
     items = [(1000 + i, th, cycles) for i in range(n)]
     t0 = time.perf_counter()
     done = []
@@ -268,7 +265,7 @@ def healthy_chunks(
         if budget is not None and time.perf_counter() - t0 > budget and len(done) < n:
             log(f"wall budget of {budget:.0f} s reached after {len(done)} of {n} chunks")
             break
-    return done, time.perf_counter() - t0
+    return done, time.perf_counter() - t0, len(done) < n
 
 
 def summarise(faults: list[dict]) -> list[dict]:
@@ -637,6 +634,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="two onsets, fewer runs (smoke test)")
     ap.add_argument("--no-doc", action="store_true", help="print, do not write the doc")
     a = ap.parse_args()
+    if a.budget is not None and not (math.isfinite(a.budget) and a.budget > 0):
+        ap.error(f"--budget {a.budget}: expected a wall time > 0 [s]")
     t_start = time.perf_counter()
     lines: list[str] = []
 
@@ -649,7 +648,7 @@ def main() -> None:
     onsets = ONSETS[1:3] if a.quick else ONSETS
     rows = summarise(fault_runs(th, a.workers, onsets=onsets))
     t_faults = time.perf_counter() - t_start - t_cal
-    chunks, wall = healthy_chunks(th, a.workers, a.hours, a.budget, log)
+    chunks, wall, cut = healthy_chunks(th, a.workers, a.hours, a.budget, log)
     case = figure_case(th, 1, 4.6)
     figs = plot(case, rows, th)
     parts = blocks(
@@ -666,7 +665,6 @@ def main() -> None:
         args=a,
         timing=(t_cal, t_faults, time.perf_counter() - t_start),
     )
-    cut = len(chunks) < max(1, int(math.ceil(a.hours * 3600 / _armed_per_chunk() - 1e-9)))
     if a.no_doc or cut:
         print("\n\n".join(parts.values()))
         if cut and not a.no_doc:

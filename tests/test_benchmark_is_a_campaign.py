@@ -34,6 +34,7 @@ from ftc_pin.studies.benchmark.families import COMMAND_RATE, FAMILIES, family
 from ftc_pin.studies.campaign.run import run_scenario
 from ftc_pin.studies.campaign.toml import campaign_from_dict
 from ftc_pin.studies.controllers import ControllerSpec
+from ftc_pin.studies.rows import Judging
 
 GRID = np.arange(0.0, DURATION, 1e-2)
 
@@ -50,6 +51,40 @@ def _test_fault(robot: str, plant: str, joint: int):
 @pytest.mark.parametrize("robot", ["panda", "kinova", "two_link"])
 def test_the_multisine_path_is_the_benchmarks_path(robot):
     _same_reference(paths.multisine(model_of(robot), 8, home_of(robot)), reference_of(robot, 8))
+
+
+# computed by the code before the benchmark became a campaign (commit 064b659), whose
+# paths and runs were built by the benchmark's own code: the new path must give them
+GOLDEN_AMPLITUDES = {
+    ("panda", 7): [0.23358270725447816, 0.22650597568987443, 0.2732730940364457,
+                   0.2904502788282943, 0.2858202525432035, 0.2777985643164994,
+                   0.25956211803225077],
+    # the Kinova's shoulders shrunk to half their speed limits (SPEED_SHARE)
+    ("kinova", 8): [0.18049101165762158, 0.18330785876756456, 0.1502412020735729,
+                    0.18832314396247052, 0.22694898993544077, 0.19022509025415685],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("robot, path", sorted(GOLDEN_AMPLITUDES))
+def test_the_paths_are_those_of_the_code_before(robot, path):
+    got = reference_of(robot, path).reference.amplitude
+    np.testing.assert_allclose(got, GOLDEN_AMPLITUDES[robot, path], rtol=1e-12)
+
+
+def test_the_runs_are_those_of_the_code_before():
+    """Two-link, ideal plant, healthy path 7 (smooth, not chaotic: a tolerance covers
+    another machine's last digits)."""
+    case = cases("two_link", "ideal", "test")[0]
+    golden = {
+        "SMC": (8.705052632209697e-06, 1.2953641075508227e-05, 103.88067253337141),
+        "CTC-PD + observer": (4.8118519562363555e-06, 6.735110796129984e-06, 99.2108292062781),
+    }
+    for name, (rms, worst, rate) in golden.items():
+        row = ev.run_case((name, {}, case))
+        assert row["status"] == "ok" and row["recovered"] and row["recover_time"] == 0.0
+        assert (row["rms_motion"], row["worst_motion"], row["max_rate"]) == pytest.approx(
+            (rms, worst, rate), rel=1e-6
+        )
 
 
 def test_a_case_spec_builds_the_cases_plant_reference_fault_and_controller():
@@ -204,6 +239,9 @@ def test_a_campaign_multisine_without_home_moves_about_the_middle_of_the_ranges(
         ({"kind": "multisine", "path": 1.5}, r"reference.path = 1.5"),
         ({"kind": "multisine", "path": 1, "segment": 2.0}, r"unknown key.*'segment'.*home, path"),
         ({"kind": "multisine", "path": 1, "home": "up"}, r"reference.home = 'up'"),
+        ({"kind": "multisine", "path": True}, r"reference.path = True"),
+        ({"kind": "multisine", "path": 1, "home": 0.3}, r"reference.home = 0.3"),
+        ({"kind": "multisine", "path": 1, "home": [0.0, float("nan")]}, r"home\[1\] = nan"),
     ],
 )
 def test_a_bad_multisine_reference_is_refused_naming_the_key(reference, match):
@@ -219,6 +257,61 @@ def test_a_bad_multisine_reference_is_refused_naming_the_key(reference, match):
     ],
 )
 def test_a_home_the_arm_cannot_take_is_refused_before_any_run(home, match):
+    """Checked against the robot, so at ``check()``: its joints (locked ones gone) and ranges."""
     c = campaign_from_dict(_multisine_campaign({"kind": "multisine", "path": 1, "home": home}))
     with pytest.raises(CampaignError, match=match):
         c.check()
+
+
+def test_a_home_on_a_robot_with_locked_joints_has_one_position_per_free_joint():
+    d = _multisine_campaign({"kind": "multisine", "path": 1, "home": [0.0] * 7})
+    d["robots"][0]["locked_joints"] = ["panda_joint7"]
+    with pytest.raises(CampaignError, match=r"home.*6 finite joint positions"):
+        campaign_from_dict(d).check()
+    d["robots"][0]["reference"]["home"] = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8]
+    (s,) = campaign_from_dict(d).scenarios()
+    assert s.scenario().reference.n == 6
+
+
+def test_equal_paths_written_differently_are_the_same_scenario():
+    a = campaign_from_dict(_multisine_campaign({"kind": "multisine", "path": 3.0, "home": [0] * 7}))
+    b = campaign_from_dict(_multisine_campaign({"kind": "multisine", "path": 3, "home": [0.0] * 7}))
+    assert a.scenarios()[0].id == b.scenarios()[0].id
+    assert a.robots[0].reference == {"kind": "multisine", "path": 3, "home": [0.0] * 7}
+
+
+def test_a_continuous_joint_moves_by_the_capped_amplitude_about_any_home():
+    r = model_of("kinova")
+    free = np.flatnonzero(~np.isfinite(r.upper_position_limit))
+    assert free.size  # the Jaco has continuous joints
+    home = home_of("kinova").copy()
+    home[free] = 9.0  # past pi: the room on an unbounded side is not the +-pi fallback
+    amp = paths.multisine(r, 8, home).reference.amplitude
+    assert np.all(amp > 0) and np.all(amp[free] <= 0.35)
+    np.testing.assert_allclose(  # as about 0 (the fade's rounding about 9 rad aside)
+        amp[free], reference_of("kinova", 8).reference.amplitude[free], rtol=1e-12
+    )
+
+
+def test_a_case_spec_refuses_judging_rules_a_scenario_cannot_keep():
+    case = cases("two_link", "ideal", "train")[0]
+    with pytest.raises(GainError, match=r"judging.diverged = 2.0"):
+        case.spec(family("CTC-PD").spec(), Judging(diverged=2.0))
+
+
+def test_a_run_whose_controller_fails_to_build_keeps_its_feasibility():
+    """Feasibility is the plant's, found before the controller is built: a failed build
+    of an infeasible fault's controller is not reported as a recoverable fault missed."""
+    from ftc_pin.analysis.feasibility import check_feasible
+
+    def infeasible(c):
+        rig = c.rig()
+        return not check_feasible(
+            rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance
+        ).recoverable
+
+    case = next(c for c in cases("panda", "faithful", "test") if c.factor == 0.2 and infeasible(c))
+    broken = ControllerSpec("broken", "computed_torque", "no_such_preset")
+    row = run_scenario(case.spec(broken))
+    assert row["status"] == "failed" and "no_such_preset" in row["error"]
+    assert row["feasible"] is False and row["why"]

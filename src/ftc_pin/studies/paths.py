@@ -9,7 +9,8 @@ until :data:`MOVE_UNTIL`, brought to rest by a minimum-jerk fade over :data:`FAD
 (:class:`~ftc_pin.references.FadeOut`) and held for :data:`REST`. The amplitude
 a_i is in [0.6, 1] of the joint's amplitude (a quarter of its range, at most
 0.35 rad and 0.8 of its room from home), the frequency f_i in [0.15, 0.35] Hz,
-the phase phi_i in [0, 2 pi), all drawn from the path's seed. Where the path's
+the phase phi_i in [0, 2 pi), all drawn from the path's seed (an unbounded
+joint's amplitude is 0.35 rad). Where the path's
 peak speed (fade included, sampled every :data:`GRID` s) would pass
 :data:`SPEED_SHARE` of the joint's URDF speed limit, a_i shrinks until it does not.
 """
@@ -68,7 +69,8 @@ def multisine(robot: Robot, path: int, home: Sequence[float] | None = None) -> F
     if isinstance(path, bool) or not isinstance(path, (int, np.integer)) or path < 0:
         raise GainError("path", path, "a whole number >= 0 (the path's seed)")
     center = home_pose(robot, home)
-    lo, hi = _ranges(robot)
+    # an unbounded side gives infinite room (a continuous joint moves by 0.35 rad)
+    lo, hi = robot.lower_position_limit, robot.upper_position_limit
     room = np.minimum(center - lo, hi - center)
     amp_max = np.minimum(0.25 * (hi - lo), np.minimum(0.35, 0.8 * room))
     rng = np.random.default_rng([7, int(path)])

@@ -247,8 +247,10 @@ class Case:
         :func:`rig_of` of this case (``preset``, ``payload``, ``spread``,
         ``friction`` and ``seed``; ``{}`` on the ideal plant); its fault, the
         disturbance, the period and the duration this case's, judged by
-        ``judging`` (default: :class:`~ftc_pin.studies.rows.Judging`'s) with healthy
-        runs from ``healthy_from``. The campaign's
+        ``judging`` (default: :class:`~ftc_pin.studies.rows.Judging`'s; its bands
+        and ``min_hold``, since a scenario keeps the default divergence bound and
+        filter threshold, and refuses others) with healthy runs from
+        ``healthy_from``. The campaign's
         :func:`~ftc_pin.studies.campaign.run.run_scenario` runs it.
         """
         b = bench_robot(self.robot)
@@ -265,6 +267,12 @@ class Case:
                 "seed": self.seed,
             }
         judging = judging or Judging()
+        default = Judging()
+        for name in ("diverged", "filter_active"):  # a scenario has no field for them
+            if getattr(judging, name) != getattr(default, name):
+                raise GainError(
+                    f"judging.{name}", getattr(judging, name), f"{getattr(default, name)!r}"
+                )
         faulted = self.joint is not None
         return ScenarioSpec(
             robot=RobotSpec(

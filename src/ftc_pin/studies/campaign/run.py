@@ -60,18 +60,19 @@ def run_scenario(spec: ScenarioSpec, series_dir: str | None = None) -> dict[str,
     judging = Judging()
     try:
         judging, window = spec.judging()
-        scenario = spec.scenario()
-        robot = scenario.robot
-        faults = scenario.faults
+        parts = spec.parts()
+        robot, rig, ref, faults = parts
+        # whether the fault is recoverable does not depend on the controller: it is
+        # known before the controller is built, so a run whose controller fails keeps it
         feas = check_feasible(
-            scenario.plant or robot,
-            scenario.reference,
+            rig.plant,
+            ref,
             [f for f in faults if isinstance(f, ActuatorFault)],
             spec.duration,
-            disturbance=scenario.disturbance,
+            disturbance=rig.disturbance,
         )
         row.update(feasible=feas.recoverable, why=feas.reason)
-        res = scenario.run(progress=False)
+        res = spec.scenario(parts).run(progress=False)
         fault = None
         if spec.fault_kind is not None:
             fault = (

@@ -3,7 +3,7 @@
 A :class:`Campaign` describes robots, controllers, references, a fault set (a
 grid and/or random samples with a seed), a disturbance, a duration and a time
 step. It expands into independent :class:`ScenarioSpec` objects: plain,
-hashable data, each the recipe of one :class:`~ftc_pin.Scenario`
+picklable data with a stable ``id``, each the recipe of one :class:`~ftc_pin.Scenario`
 (:meth:`ScenarioSpec.scenario` builds it with the controller registry and
 :func:`~ftc_pin.faults.make_fault`). The TOML form is read by
 :func:`ftc_pin.studies.campaign.toml.load_campaign`; the runs are made by
@@ -53,10 +53,14 @@ import numpy as np
 
 from ...control.registry import build_controller
 from ...exceptions import CampaignError, FtcPinError
+from ...faults.actuator import ActuatorFault
 from ...faults.spec import make_fault
+from ...references import Reference
+from ...robot.model import Robot
 from ...sim.loop import check_loop
 from ...sim.scenario import Scenario
 from ..controllers import ControllerSpec
+from ..rigs import Rig
 from ..rows import Judging, Window, window_of
 from .build import plant_label as _plant_label
 from .build import reference as _reference
@@ -72,10 +76,7 @@ from .validate import (
     check_window,
     plan_size,
 )
-from .values import (
-    MAX_SCENARIOS,
-    REFERENCE_KINDS,
-)
+from .values import MAX_SCENARIOS, REFERENCE_KINDS, multisine_table
 
 __all__ = [
     "MAX_SCENARIOS",
@@ -99,7 +100,10 @@ class RobotSpec:
         gravity: gravity along -z [m/s^2], or None for 9.81.
         locked_joints: joints to lock at 0.
         reference: ``{"kind": "paper"}``, ``{"kind": "sinusoid", "amplitude": ..,
-            "frequency": .., "offset": ..}`` or ``{"kind": "panda_path", "segment": 2.5}``.
+            "frequency": .., "offset": ..}``, ``{"kind": "panda_path", "segment": 2.5}``
+            or the benchmark's ``{"kind": "multisine", "path": 7, "home": [..]}``
+            (:func:`~ftc_pin.studies.paths.multisine`; a whole ``path`` and numeric
+            ``home`` are stored as an int and floats, so that equal paths have equal ids).
         start_on_reference: start at the reference's initial state (else at rest at 0).
         plant: the true plant, ``{}`` for the ideal loop, else a table with
             ``preset`` (one of :data:`~ftc_pin.studies.rigs.RIG_PRESETS`: ``"ideal"``,
@@ -131,6 +135,9 @@ class RobotSpec:
             object.__setattr__(
                 self, "plant", {k: v for k, v in self.plant.items() if k != "preset"}
             )
+        ref = self.reference
+        if isinstance(ref, Mapping) and ref.get("kind") == "multisine":
+            object.__setattr__(self, "reference", multisine_table(ref))
 
 
 @dataclass(frozen=True)
@@ -187,17 +194,27 @@ class ScenarioSpec:
     keep_series: bool = False
     label: str = ""
 
-    def scenario(self) -> Scenario:
-        """The :class:`~ftc_pin.Scenario` this spec describes (robots are cached per process)."""
+    def parts(self) -> tuple[Robot, Rig, Reference, tuple[ActuatorFault, ...]]:
+        """What the run is made of but the controller: the model, the plant, the
+        reference and the faults (robots and true arms are cached per process)."""
         r = self.robot
         robot = _robot(r.source, r.gravity, tuple(r.locked_joints))
         rig = _rig(r, robot, self.dt, self.disturbance)
-        c = self.controller
-        ctrl = c.build(robot, self.dt, latency=rig.latency, drive=rig.actuators)
         ref = _reference(r, robot)
-        faults = ()
+        faults: tuple[ActuatorFault, ...] = ()
         if self.fault_kind is not None:
             faults = (make_fault(self.fault_kind, self.fault_joint, self.factor, self.onset),)
+        return robot, rig, ref, faults
+
+    def scenario(
+        self, parts: tuple[Robot, Rig, Reference, tuple[ActuatorFault, ...]] | None = None
+    ) -> Scenario:
+        """The :class:`~ftc_pin.Scenario` this spec describes, from its :meth:`parts`
+        (built here unless given) and its controller."""
+        r = self.robot
+        robot, rig, ref, faults = parts or self.parts()
+        c = self.controller
+        ctrl = c.build(robot, self.dt, latency=rig.latency, drive=rig.actuators)
         q0 = v0 = None
         if r.start_on_reference:
             q0, v0, _ = ref.evaluate(0.0)

@@ -31,6 +31,7 @@ __all__ = [
     "numbers",
     "pair",
     "plant_table",
+    "multisine_table",
     "reference_table",
     "table",
     "tables",
@@ -219,6 +220,24 @@ def _number_or_numbers(value: Any, key: str, **bounds: Any) -> None:
         number(value, key, **bounds)
 
 
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def multisine_table(ref: Mapping[str, Any]) -> Mapping[str, Any]:
+    """A ``multisine`` reference with a whole ``path`` as an int and a numeric ``home``
+    as floats (``7.0`` and ``7``, ``[0, 1]`` and ``[0.0, 1.0]`` are the same path and
+    so the same scenario id); anything else is left for the validation to name."""
+    out = dict(ref)
+    path = out.get("path")
+    if _is_real(path) and path == int(path):
+        out["path"] = int(path)
+    home = out.get("home")
+    if isinstance(home, (list, tuple)) and home and all(_is_real(x) for x in home):
+        out["home"] = [float(x) for x in home]
+    return out
+
+
 def reference_table(value: Any, key: str) -> Mapping[str, Any]:
     """A robot's ``reference``: ``kind`` and only the keys of that kind, each of its type.
 
@@ -249,6 +268,8 @@ def reference_table(value: Any, key: str) -> Mapping[str, Any]:
             continue
         if k == "path":
             whole(v, f"{key}.{k}")
+        elif k == "home":
+            numbers(v, f"{key}.{k}", unit="rad")
         elif k == "frequency":
             _number_or_numbers(v, f"{key}.{k}", minimum=0.0, unit="Hz")
         elif k == "segment":
