@@ -24,6 +24,7 @@ from ftc_pin.studies.benchmark.cases import (
     DT,
     DURATION,
     PAYLOADS,
+    Case,
     cases,
     disturbance_of,
     home_of,
@@ -74,7 +75,7 @@ def test_the_paths_are_those_of_the_code_before(robot, path):
 def test_the_runs_are_those_of_the_code_before():
     """Two-link, ideal plant, healthy path 7 (smooth, not chaotic: a tolerance covers
     another machine's last digits)."""
-    case = cases("two_link", "ideal", "test")[0]
+    case = Case("two_link", "ideal", None, 1.0, 0.0, 31, "test", 7, 0, 1300)  # its test[0]
     golden = {
         "SMC": (8.705052632209697e-06, 1.2953641075508227e-05, 103.88067253337141),
         "CTC-PD + observer": (4.8118519562363555e-06, 6.735110796129984e-06, 99.2108292062781),

@@ -153,7 +153,7 @@ def reference_of(key: str, path: int) -> FadeOut:
 #: (``scripts/diagnosis_mismatch.py``; no benchmark case uses it): with the training
 #: payload it spans the Panda's rated 3 kg, at places none of the test payloads has
 PAYLOADS = {
-    "train": ((1.0, (0.0, 0.0, 0.06)),),
+    "train": ((1.0, (0.0, 0.0, 0.06)), (2.0, (0.0, 0.03, 0.07))),
     "test": ((0.5, (0.0, 0.0, 0.10)), (1.5, (0.04, 0.0, 0.05)), (2.5, (0.0, 0.05, 0.08))),
     "calibration": ((2.0, (0.0, -0.04, 0.07)), (3.0, (0.03, 0.0, 0.06))),
 }
@@ -354,17 +354,23 @@ def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: in
 
 #: the test grid: remaining effectiveness, onsets [s], paths, noise seeds
 TEST_FACTORS = (0.2, 0.35, 0.5, 0.6, 0.75, 0.9)
-TEST_ONSETS = (1.2, 1.8, 2.4, 3.0)
-TEST_PATHS = (7, 8, 9)
-TEST_SEEDS = (31, 32, 33, 34, 35)
+TEST_ONSETS = (1.15, 1.75, 2.35, 2.95)
+TEST_PATHS = (13, 14, 15)
+TEST_SEEDS = (41, 42, 43, 44, 45)
 #: the first plant-spread seeds of the test faults and healthy runs
-TEST_SPREADS = (1000, 1300)
-# drawn afresh for this benchmark, whose design (every family's command rate bound) was
-# chosen after the second one's held-out results: those used paths 4-6, seeds 21-25,
-# onsets 1.1-2.9 s and spreads from 300 and 600; the first used paths 1-3, seeds 11-15,
-# onsets 1.0-2.8 s and spreads from 100 and 500
-#: the training set: one factor, one onset, one path, one payload, one seed (none in the test)
-TRAIN_FACTOR, TRAIN_ONSET, TRAIN_PATH, TRAIN_SEED = 0.67, 1.9, 100, 1
+TEST_SPREADS = (2000, 2300)
+# drawn afresh for this benchmark, whose design (the second training rig) was chosen
+# after the fourth one's held-out results: those used paths 7-9, seeds 31-35, onsets
+# 1.2-3.0 s and spreads from 1000 and 1300; the second paths 4-6, seeds 21-25, onsets
+# 1.1-2.9 s and spreads from 300 and 600; the first paths 1-3, seeds 11-15, onsets
+# 1.0-2.8 s and spreads from 100 and 500 (paths 10-12 were a diagnosis check's)
+#: the training rigs: (path, payload index, plant spread, noise seed, factor, onset [s]);
+#: none of their paths, payloads, spreads, seeds, factors or onsets is in the test set.
+#: A second rig since the fourth benchmark: tuned 100 trials on the first alone, the
+#: presets overfit it (the per-joint DSMC + observer: 89/105 held out, 10 fragile)
+TRAIN_RIGS = ((100, 0, 1, 1, 0.67, 1.9), (101, 1, 2, 2, 0.55, 2.7))
+#: the first rig's path, factor, onset and noise seed
+TRAIN_PATH, TRAIN_FACTOR, TRAIN_ONSET, TRAIN_SEED = (TRAIN_RIGS[0][i] for i in (0, 4, 5, 3))
 #: the joints the training set faults, where the fault is recoverable: the shoulder and
 #: elbow (joints 1 to 4, where the previous benchmark's aborts were); all of a smaller arm
 TRAIN_JOINTS = (0, 1, 2, 3)
@@ -375,8 +381,8 @@ FRAGILE_SEED_OFFSET = 1000
 def cases(robot: str, plant: str, split: str) -> list[Case]:
     """The training or test cases of a robot and plant (module docstring: disjoint sets).
 
-    Training: one healthy run and one fault on each of :data:`TRAIN_JOINTS`
-    (factor :data:`TRAIN_FACTOR` at :data:`TRAIN_ONSET`), the physically
+    Training: on each of :data:`TRAIN_RIGS`, one healthy run and one fault on
+    each of :data:`TRAIN_JOINTS` (the rig's factor at its onset), the physically
     recoverable ones only (:func:`~ftc_pin.analysis.feasibility.check_feasible`
     on the true arm). Test: every joint x every
     :data:`TEST_FACTORS` x every :data:`TEST_PATHS` (126 faults on a 7-joint arm),
@@ -388,17 +394,17 @@ def cases(robot: str, plant: str, split: str) -> list[Case]:
     if split == "train":
         from ...analysis.feasibility import check_feasible
 
-        out = [Case(robot, plant, None, 1.0, 0.0, TRAIN_SEED, "train", TRAIN_PATH, 0, 1)]
+        out = []
         joints = [j for j in TRAIN_JOINTS if j < n] if n > max(TRAIN_JOINTS) else range(n)
-        for j in joints:
-            c = Case(
-                robot, plant, j, TRAIN_FACTOR, TRAIN_ONSET, TRAIN_SEED, "train", TRAIN_PATH, 0, 1
-            )
-            rig = c.rig()
-            if check_feasible(
-                rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance
-            ).recoverable:
-                out.append(c)
+        for path, payload, spread, seed, factor, onset in TRAIN_RIGS:
+            out.append(Case(robot, plant, None, 1.0, 0.0, seed, "train", path, payload, spread))
+            for j in joints:
+                c = Case(robot, plant, j, factor, onset, seed, "train", path, payload, spread)
+                rig = c.rig()
+                if check_feasible(
+                    rig.plant, c.reference(), c.faults(), DURATION, disturbance=rig.disturbance
+                ).recoverable:
+                    out.append(c)
         return out
     if split == "test":
         out = []

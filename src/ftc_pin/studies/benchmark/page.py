@@ -106,7 +106,7 @@ def _group_pairs(pairs: Sequence[Mapping[str, Any]], where: tuple) -> list:
 
 def _train_joints(robot: str, plant: str) -> list[int]:
     """The joints the training set faults on ``robot`` (the recoverable ones)."""
-    return [c.joint for c in _cases.cases(robot, plant, "train") if c.joint is not None]
+    return sorted({c.joint for c in _cases.cases(robot, plant, "train") if c.joint is not None})
 
 
 def _verdict(
@@ -271,10 +271,14 @@ def write_report(
         "the tuner (`docs/campaigns.md`).",
         f"- Paths: a seeded multi-sine about the home pose until {_cases.MOVE_UNTIL:g} s, "
         f"a minimum-jerk fade to rest over {_cases.FADE:g} s, then {_cases.REST:g} s at rest. "
-        f"Training: one healthy run and a fault of e = {_cases.TRAIN_FACTOR:g} at "
-        f"{_cases.TRAIN_ONSET:g} s on joints {trained}, on path {_cases.TRAIN_PATH} with "
-        "its own payload, "
-        "plant spread and noise seed. Test: every joint x the factors "
+        f"Training: on each of {len(_cases.TRAIN_RIGS)} rigs, one healthy run and one fault "
+        f"on each of joints {trained}: "
+        + "; ".join(
+            f"path {path}, {_cases.PAYLOADS['train'][m][0]:g} kg, e = {f:g} at {t:g} s"
+            for path, m, _, _, f, t in _cases.TRAIN_RIGS
+        )
+        + " (each rig with its own plant spread and noise seed; the ideal plant has no "
+        "payload). Test: every joint x the factors "
         + ", ".join(f"{f:g}" for f in _cases.TEST_FACTORS)
         + " x paths "
         + ", ".join(map(str, _cases.TEST_PATHS))
