@@ -131,10 +131,11 @@ class Family:
 # robust fraction at 0.471 of its 0.5 ceiling), and where the fourth bound (the
 # per-joint DSMC + observer's beta at 4.08 of its 5 ceiling, K0 at 0.0435 of its 0.05
 # ceiling; SMC's robust at 0.952 of 1.0 is left: its robust gain is then the whole
-# effort, a physical ceiling); with the uniform design, omega
+# effort, a physical ceiling), and where the fifth bound (the per-joint DSMC's omega at
+# 11.1 of its 12 ceiling); with the uniform design, omega
 # scales the smallest per-joint bandwidth (22 rad/s on the faithful Panda), the
 # same for every family
-_OMEGA = (0.2, 12.0, 1.0)
+_OMEGA = (0.2, 24.0, 1.0)
 _KO = (2.0, 500.0, 30.0)  # at most half the 1 kHz sampling rate (the observer's Euler step)
 _DSMC_SPACE = {
     "omega": _OMEGA,
