@@ -1,6 +1,6 @@
 """Is every robot a fair test? The Kinova's scenario, the xArm7's damped joints (issue 18, item 8).
 
-- **Kinova Jaco 2**: the benchmark's healthy test runs (paths 7-9) with every
+- **Kinova Jaco 2**: the benchmark's healthy test runs (its test paths) with every
   family's untuned ``for_robot`` design, on the ideal and the faithful plant.
   Two things made the scenario unpassable before any fault: paths faster than
   the Jaco's 0.63 / 0.84 rad/s speed limits (the faithful plant aborts on the
@@ -24,24 +24,26 @@ import dataclasses
 
 import numpy as np
 
-from ftc_pin import (
-    AdaptiveDSMC,
-    ComputedTorquePD,
-    SinusoidalVelocityDisturbance,
-    load_robot,
-    simulate,
-)
+from ftc_pin import AdaptiveDSMC, ComputedTorquePD, load_robot, simulate
 from ftc_pin.references import Sinusoid
 from ftc_pin.robot.loading import example_robot_data_dir
 from ftc_pin.studies.benchmark import cases as bench
-from ftc_pin.studies.benchmark.evaluate import run_case
-from ftc_pin.studies.benchmark.families import DEFAULT_FAMILIES
+from ftc_pin.studies.benchmark import evaluate as ev
+from ftc_pin.studies.benchmark.families import DEFAULT_FAMILIES, family
+from ftc_pin.studies.campaign.run import run_scenario
 
 DT = bench.DT
 
 
-def _row(family: str, case: bench.Case) -> str:
-    row = run_case((family, {}, case))
+def _row(name: str, case: bench.Case, amplitude: float | None = None) -> str:
+    """The untuned ``name`` on ``case``, as the benchmark runs it (a campaign scenario),
+    with the disturbance's amplitude replaced by ``amplitude`` [N m] if given."""
+    spec = case.spec(family(name).spec(), ev.JUDGING, ev.HEALTHY_FROM)
+    if amplitude is not None:
+        spec = dataclasses.replace(
+            spec, disturbance={"kind": "sinusoidal_velocity", "amplitude": amplitude}
+        )
+    row = run_scenario(spec)
     what = "recovered" if row["recovered"] else "not in the bands"
     if row["status"] != "ok":
         what = f"{row['status']}: {row['error'][:60]}"
@@ -74,21 +76,16 @@ def kinova() -> None:
         plant: [c for c in bench.cases("kinova", plant, "test") if c.joint is None][::3]
         for plant in ("ideal", "faithful")
     }
+    paths = ", ".join(str(c.path) for c in healthy["ideal"])
     for plant, runs in healthy.items():
-        print(f"Kinova, healthy, {plant} plant, untuned for_robot designs (paths 7, 8, 9):")
-        for family in DEFAULT_FAMILIES:
+        print(f"Kinova, healthy, {plant} plant, untuned for_robot designs (paths {paths}):")
+        for name in DEFAULT_FAMILIES:
             for case in runs:
-                print(f"  {family:>26}, path {case.path}: {_row(family, case)}")
-    print("Kinova, ideal plant, path 7 (today's path), with the paper's 0.2 N m instead:")
-    old = bench.rig_of
-    try:
-        bench.rig_of = lambda *a: dataclasses.replace(
-            old(*a), disturbance=SinusoidalVelocityDisturbance(0.2)
-        )
-        for family in DEFAULT_FAMILIES:
-            print(f"  {family:>26}: {_row(family, healthy['ideal'][0])}")
-    finally:
-        bench.rig_of = old
+                print(f"  {name:>26}, path {case.path}: {_row(name, case)}")
+    first = healthy["ideal"][0]
+    print(f"Kinova, ideal plant, path {first.path}, with the paper's 0.2 N m instead:")
+    for name in DEFAULT_FAMILIES:
+        print(f"  {name:>26}: {_row(name, first, 0.2)}")
 
 
 def xarm7() -> None:
