@@ -316,3 +316,32 @@ def test_a_run_whose_controller_fails_to_build_keeps_its_feasibility():
     row = run_scenario(case.spec(broken))
     assert row["status"] == "failed" and "no_such_preset" in row["error"]
     assert row["feasible"] is False and row["why"]
+
+
+def test_the_fair_robots_script_replaces_the_disturbance_it_says_it_does():
+    """``scripts/fair_robots.py`` compares the Kinova's scaled disturbance with the paper's
+    0.2 N m; it once patched a function the benchmark no longer called, and its 0.2 N m
+    runs silently repeated the scaled ones."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "fair_robots.py"
+    spec = importlib.util.spec_from_file_location("fair_robots", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    case = next(c for c in cases("kinova", "ideal", "test") if c.joint is None)
+    scaled, paper = script._row("CTC-PD", case), script._row("CTC-PD", case, 0.2)
+    assert "recovered" in scaled and scaled != paper
+    assert "diverged" in paper or "not in the bands" in paper
+
+
+def test_a_replaced_disturbance_is_the_one_the_run_feels():
+    import dataclasses
+
+    spec = cases("two_link", "ideal", "test")[0].spec(family("CTC-PD").spec())
+    loud = dataclasses.replace(spec, disturbance={"kind": "sinusoidal_velocity", "amplitude": 0.5})
+    v = np.array([0.3, -0.7])
+    assert np.allclose(loud.scenario().disturbance(0.0, v, v), 0.5 * np.sin(v))
+    assert np.allclose(
+        spec.scenario().disturbance(0.0, v, v), disturbance_of("two_link") * np.sin(v)
+    )
