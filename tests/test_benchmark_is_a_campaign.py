@@ -17,6 +17,7 @@ import pytest
 
 from ftc_pin.active import ObserverCompensated
 from ftc_pin.control.rate import RateLimited
+from ftc_pin.control.registry import build_controller
 from ftc_pin.exceptions import CampaignError, GainError
 from ftc_pin.studies import paths
 from ftc_pin.studies.benchmark import evaluate as ev
@@ -31,10 +32,10 @@ from ftc_pin.studies.benchmark.cases import (
     model_of,
     reference_of,
 )
-from ftc_pin.studies.benchmark.families import COMMAND_RATE, FAMILIES, family
+from ftc_pin.studies.benchmark.families import COMMAND_RATE, DESIGN, FAMILIES, family
 from ftc_pin.studies.campaign.run import run_scenario
 from ftc_pin.studies.campaign.toml import campaign_from_dict
-from ftc_pin.studies.controllers import ControllerSpec
+from ftc_pin.studies.controllers import ControllerSpec, assemble
 from ftc_pin.studies.rows import Judging
 
 GRID = np.arange(0.0, DURATION, 1e-2)
@@ -51,6 +52,11 @@ def _test_fault(robot: str, plant: str, joint: int):
 
 @pytest.mark.parametrize("robot", ["panda", "kinova", "two_link"])
 def test_the_multisine_path_is_the_benchmarks_path(robot):
+    """Through the campaign's route (the spec's reference table, its home as a list of
+    floats, the campaign's reference builder) as through the benchmark's."""
+    case = next(c for c in cases(robot, "ideal", "test") if c.path == 14)
+    built = case.spec(family("CTC-PD").spec()).scenario().reference
+    _same_reference(built, reference_of(robot, 14))
     _same_reference(paths.multisine(model_of(robot), 8, home_of(robot)), reference_of(robot, 8))
 
 
@@ -198,16 +204,28 @@ def test_a_familys_spec_builds_what_make_builds(name):
     assert isinstance(spec, ControllerSpec) and spec.gains == "for_robot"
     assert spec.command_rate == COMMAND_RATE
     assert (spec.observer is not None) is fam.active
-    a = fam.make(model, DT, params, latency=0.003)
+    assert {**DESIGN, **fam.fixed}.items() <= dict(spec.options).items()  # law, bandwidth
+    # what a family built before it had a spec (commit 064b659's Family.make), by hand
+    opts = {fam.options[k]: float(v) for k, v in params.items() if k in fam.options}
+    opts.update({**DESIGN, **fam.fixed, "latency": 0.003})
+    a = assemble(
+        build_controller(fam.kind, model, DT, "for_robot", opts),
+        observer=float(params["K_O"]) if fam.active else None,
+        command_rate=COMMAND_RATE,
+    )
     b = spec.build(model, DT, latency=0.003)
+    c = fam.make(model, DT, params, latency=0.003)
+    assert type(a) is type(b) is type(c)
     assert type(a) is type(b)
     q = np.array([0.3, -0.2])
-    for ctrl in (a, b):
+    for ctrl in (a, b, c):
         ctrl.reset()
     for _ in range(3):  # a few periods: the states (integrators, observer, rate bound) too
         ua = a.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
         ub = b.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
+        uc = c.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
         np.testing.assert_array_equal(ua, ub)
+        np.testing.assert_array_equal(ua, uc)
 
 
 def test_a_familys_spec_refuses_an_unknown_parameter_naming_it():
