@@ -32,7 +32,7 @@ from ftc_pin.studies.benchmark.cases import (
     model_of,
     reference_of,
 )
-from ftc_pin.studies.benchmark.families import COMMAND_RATE, DESIGN, FAMILIES, family
+from ftc_pin.studies.benchmark.families import COMMAND_RATE, DESIGN, FAMILIES, HEDGE, family
 from ftc_pin.studies.campaign.run import run_scenario
 from ftc_pin.studies.campaign.toml import campaign_from_dict
 from ftc_pin.studies.controllers import ControllerSpec, assemble
@@ -54,9 +54,9 @@ def _test_fault(robot: str, plant: str, joint: int):
 def test_the_multisine_path_is_the_benchmarks_path(robot):
     """Through the campaign's route (the spec's reference table, its home as a list of
     floats, the campaign's reference builder) as through the benchmark's."""
-    case = next(c for c in cases(robot, "ideal", "test") if c.path == 14)
+    case = next(c for c in cases(robot, "ideal", "test") if c.joint is not None)
     built = case.spec(family("CTC-PD").spec()).scenario().reference
-    _same_reference(built, reference_of(robot, 14))
+    _same_reference(built, reference_of(robot, case.path))
     _same_reference(paths.multisine(model_of(robot), 8, home_of(robot)), reference_of(robot, 8))
 
 
@@ -175,6 +175,7 @@ def test_a_campaign_written_by_hand_is_the_benchmarks_scenario():
                 "gains": "for_robot",
                 "options": dict(pid.options),
                 "command_rate": COMMAND_RATE,
+                "hedge": HEDGE,
             }
         ],
         "faults": {"joints": ["panda_joint2"], "factors": [case.factor], "onsets": [case.onset]},

@@ -349,11 +349,11 @@ def test_the_report_puts_the_simpler_winner_first_and_counts_aborts(tmp_path):
 
 
 def test_every_family_bounds_its_whole_command_at_the_same_rate(panda):
-    """The same bound for every family: a RateLimited law, or the observer's command_rate
-    (the clamp before the observer), never both and never another rate."""
+    """The same bound and hedge for every family: a RateLimited law, or the observer's
+    command_rate (the clamp before the observer), never both and never another rate."""
     from ftc_pin.active import ObserverCompensated
     from ftc_pin.control.rate import RateLimited
-    from ftc_pin.studies.benchmark.families import COMMAND_RATE, FAMILIES
+    from ftc_pin.studies.benchmark.families import COMMAND_RATE, FAMILIES, HEDGE
 
     for name, fam in FAMILIES.items():
         ctrl = fam.make(panda, 1e-3)
@@ -363,7 +363,8 @@ def test_every_family_bounds_its_whole_command_at_the_same_rate(panda):
         else:
             assert isinstance(ctrl, RateLimited) and ctrl.rate == COMMAND_RATE, name
             assert not isinstance(ctrl.inner, (RateLimited, ObserverCompensated)), name
-        assert [n for n, _ in ctrl.state_layout()][-1] == "rate_limited", name
+        assert ctrl.hedge == HEDGE, name
+        assert [n for n, _ in ctrl.state_layout()][-2:] == ["rate_limited", "hedge"], name
 
 
 def test_the_report_says_in_how_many_runs_a_controllers_own_bound_acted():

@@ -31,7 +31,9 @@ compensation together, as :class:`~ftc_pin.control.rate.RateLimited` bounds any
 other controller's: tau_cmd,k = clip(sat(tau_nom,k - c_k), tau_cmd,k-1 +-
 command_rate dt), the first command from the model's gravity at the first
 pose. The clamp comes before the observer, which is told the command that is
-sent, so a bound command is not taken for a fault.
+sent, so a bound command is not taken for a fault. ``hedge`` [rad/s] adds
+pseudo-control hedging to that bound (:mod:`ftc_pin.control.hedge`): the law's
+reference gives way by the motion the withheld torque would have made.
 
 Give the observer the nominal drive model (``drive=``, e.g. a preset's
 :class:`~ftc_pin.plant.Actuators`) on a plant with delay, lag or rate limits,
@@ -43,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from .control.base import Controller
+from .control.hedge import Hedge
 from .control.rate import Slew, check_rate
 from .diagnosis.observer import MomentumObserver
 from .exceptions import GainError
@@ -65,6 +68,9 @@ class ObserverCompensated(Controller):
             (None: the residual is fed forward as it is).
         command_rate: the largest change of the whole command per second [N m/s]
             (None: unbounded); its state ``"rate_limited"`` records where it bound.
+        hedge: the return bandwidth w [rad/s] of pseudo-control hedging on the
+            ``command_rate`` bound (None: none); its state ``"hedge"`` is the
+            reference offset.
 
     Attributes:
         observer: the momentum observer.
@@ -82,9 +88,12 @@ class ObserverCompensated(Controller):
         clip_to_effort: bool = True,
         rate_limit: float | None = None,
         command_rate: float | None = None,
+        hedge: float | None = None,
     ) -> None:
         if not isinstance(inner, Controller):
             raise GainError("inner", inner, "a Controller to compensate")
+        if hedge is not None and command_rate is None:
+            raise GainError("hedge", hedge, "None without a command_rate (it hedges that bound)")
         self._rate_limit = check_rate("rate_limit", rate_limit)
         command_rate = check_rate("command_rate", command_rate)
         super().__init__(inner.robot, inner.dt)
@@ -95,7 +104,8 @@ class ObserverCompensated(Controller):
         self.observer = MomentumObserver(inner.robot, inner.dt, gain, drive=drive)
         self._clip = bool(clip_to_effort)
         self.backend = getattr(inner, "backend", "python")
-        self.needs_minv = bool(getattr(inner, "needs_minv", False))
+        self._hedge = None if hedge is None else Hedge(inner.robot, hedge, inner.dt)
+        self.needs_minv = bool(getattr(inner, "needs_minv", False)) or self._hedge is not None
         self._terms = DynamicsTerms(inner.robot)
         self._limit = np.ascontiguousarray(inner.robot.effort_limit, dtype=float)
         self._over = np.zeros(inner.robot.nv, dtype=bool)
@@ -107,6 +117,8 @@ class ObserverCompensated(Controller):
         extra = "" if self.rate_limit is None else f", rate_limit={self.rate_limit:g}"
         if self.command_rate is not None:
             extra += f", command_rate={self.command_rate:g}"
+        if self._hedge is not None:
+            extra += f", hedge={self.hedge:g}"
         return f"ObserverCompensated({self.inner!r}, observer={self.observer!r}{extra})"
 
     def __reduce__(self):
@@ -119,6 +131,7 @@ class ObserverCompensated(Controller):
                 self._clip,
                 self.rate_limit,
                 self.command_rate,
+                self.hedge,
             ),
         )
 
@@ -130,6 +143,8 @@ class ObserverCompensated(Controller):
         self._c = np.zeros(self._n)
         if self._slew is not None:
             self._slew.reset()
+        if self._hedge is not None:
+            self._hedge.reset()
 
     @property
     def residual(self) -> np.ndarray:
@@ -149,16 +164,25 @@ class ObserverCompensated(Controller):
         """The whole command's largest rate [N m/s] (None: unbounded); read only."""
         return None if self._slew is None else self._slew.rate
 
+    @property
+    def hedge(self) -> float | None:
+        """The hedging bandwidth [rad/s] (None: no hedging); read only."""
+        return None if self._hedge is None else self._hedge.bandwidth
+
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
         layout = (*self.inner.state_layout(), ("residual", (self._n,)))
         if self.rate_limit is not None:
             layout = (*layout, ("compensation", (self._n,)))
         if self._slew is not None:
             layout = (*layout, ("rate_limited", (self._n,)))
+        if self._hedge is not None:
+            layout = (*layout, ("hedge", (self._n,)))
         return layout
 
     def state_vector(self, out: np.ndarray) -> None:
-        own = self._n * (1 + (self.rate_limit is not None) + (self._slew is not None))
+        own = self._n * (
+            1 + (self.rate_limit is not None) + (self._slew is not None) + (self._hedge is not None)
+        )
         width = out.size - own
         self.inner.state_vector(out[:width])
         out[width : width + self._n] = self._r
@@ -167,7 +191,10 @@ class ObserverCompensated(Controller):
             out[k : k + self._n] = self._c
             k += self._n
         if self._slew is not None:
-            out[k:] = self._slew.limited
+            out[k : k + self._n] = self._slew.limited
+            k += self._n
+        if self._hedge is not None:
+            out[k:] = self._hedge.offset
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         chk = self.robot.check_vector
@@ -184,11 +211,16 @@ class ObserverCompensated(Controller):
         else:
             step = self.rate_limit * self.dt
             self._c = self._c + np.clip(self._r - self._c, -step, step)
+        if self._hedge is not None:
+            q_ref, v_ref, a_ref = self._hedge.reference(q, q_ref, v_ref, a_ref, terms.Minv)
         tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms) - self._c
         if self._clip:  # np.clip(tau, -lim, lim, out=tau), compiled
             saturate(tau, self._limit, tau, self._over)
         if self._slew is not None:  # before the observer: it is told the command sent
+            asked = tau
             tau = self._slew(tau, None if self._slew.started else terms[4])
+            if self._hedge is not None:
+                self._hedge.sent(asked, tau)
         self._r = self.observer.update(q, v, tau, check=False, terms=terms if self._share else None)
         self._steps += 1
         return tau
@@ -201,6 +233,7 @@ def _rebuild(
     clip: bool,
     rate_limit: float | None = None,
     command_rate: float | None = None,
+    hedge: float | None = None,
 ):
     return ObserverCompensated(
         inner,
@@ -209,4 +242,5 @@ def _rebuild(
         clip_to_effort=clip,
         rate_limit=rate_limit,
         command_rate=command_rate,
+        hedge=hedge,
     )

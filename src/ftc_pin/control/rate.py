@@ -22,6 +22,11 @@ that starts at rest asks for about g(q_0) anyway).
 which needs the command actually sent (a clamp outside it would be taken for
 a fault).
 
+Both take ``hedge=w`` [rad/s]: pseudo-control hedging
+(:mod:`ftc_pin.control.hedge`), which moves the law's reference by the motion
+the withheld torque would have made, so that a bound command does not make the
+law overshoot and ring.
+
 Both record, per period, which joints the bound changed (the controller state
 ``"rate_limited"``, 1.0 where it bound), so that a study can say how often a
 controller leans on its own limit. The loop records a controller's states
@@ -36,6 +41,7 @@ import numpy as np
 from ..exceptions import GainError
 from ..plant.stages.rate_limit import rate_limit as _clamp
 from .base import Controller
+from .hedge import Hedge
 
 __all__ = ["RateLimited", "Slew", "check_rate"]
 
@@ -107,9 +113,11 @@ class RateLimited(Controller):
             :class:`~ftc_pin.active.ObserverCompensated` through its own
             ``command_rate`` instead, so that its observer sees the bound command.
         rate: the largest change of each joint's command per second [N m/s] (> 0).
+        hedge: the return bandwidth w [rad/s] of pseudo-control hedging
+            (:class:`~ftc_pin.control.hedge.Hedge`); None: none.
     """
 
-    def __init__(self, inner: Controller, rate: float) -> None:
+    def __init__(self, inner: Controller, rate: float, *, hedge: float | None = None) -> None:
         if not isinstance(inner, Controller):
             raise GainError("inner", inner, "a Controller to bound")
         if getattr(inner, "observer", None) is not None:
@@ -125,8 +133,9 @@ class RateLimited(Controller):
         super().__init__(inner.robot, inner.dt)
         self.inner = inner
         self._slew = Slew(checked, inner.dt, self._n)
+        self._hedge = None if hedge is None else Hedge(inner.robot, hedge, inner.dt)
         self.backend = getattr(inner, "backend", "python")
-        self.needs_minv = bool(getattr(inner, "needs_minv", False))
+        self.needs_minv = bool(getattr(inner, "needs_minv", False)) or self._hedge is not None
 
     @property
     def rate(self) -> float:
@@ -138,24 +147,38 @@ class RateLimited(Controller):
         """The joints the bound changed in the last period (a copy)."""
         return self._slew.limited.copy()
 
+    @property
+    def hedge(self) -> float | None:
+        """The hedging bandwidth [rad/s] (None: no hedging); read only."""
+        return None if self._hedge is None else self._hedge.bandwidth
+
     def __repr__(self) -> str:
-        return f"RateLimited({self.inner!r}, rate={self.rate:g})"
+        extra = "" if self._hedge is None else f", hedge={self.hedge:g}"
+        return f"RateLimited({self.inner!r}, rate={self.rate:g}{extra})"
 
     def __reduce__(self):
-        return (RateLimited, (self.inner, self.rate))
+        return (_rebuild, (self.inner, self.rate, self.hedge))
 
     def reset(self) -> None:
         super().reset()
         self.inner.reset()
         self._slew.reset()
+        if self._hedge is not None:
+            self._hedge.reset()
 
     def state_layout(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
-        return (*self.inner.state_layout(), ("rate_limited", (self._n,)))
+        own = (("rate_limited", (self._n,)),)
+        if self._hedge is not None:
+            own = (*own, ("hedge", (self._n,)))
+        return (*self.inner.state_layout(), *own)
 
     def state_vector(self, out: np.ndarray) -> None:
-        width = out.size - self._n
+        n = self._n
+        width = out.size - n * (1 + (self._hedge is not None))
         self.inner.state_vector(out[:width])
-        out[width:] = self._slew.limited
+        out[width : width + n] = self._slew.limited
+        if self._hedge is not None:
+            out[width + n :] = self._hedge.offset
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         chk = self.robot.check_vector
@@ -165,10 +188,20 @@ class RateLimited(Controller):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, terms=None) -> np.ndarray:
         """The inner controller's torque, clamped to ``rate dt`` from the last one sent."""
-        tau = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms)
+        if self._hedge is not None:
+            q_ref, v_ref, a_ref = self._hedge.reference(
+                q, q_ref, v_ref, a_ref, None if terms is None else terms.Minv
+            )
+        asked = self.inner.compute(q, v, q_ref, v_ref, a_ref, terms)
         held = None
         if not self._slew.started:  # the first command: from the torque that holds the arm
             held = terms[4] if terms is not None else self.robot.gravity_torque(q)
-        tau = self._slew(tau, held)
+        tau = self._slew(asked, held)
+        if self._hedge is not None:
+            self._hedge.sent(asked, tau)
         self._steps += 1
         return tau
+
+
+def _rebuild(inner: Controller, rate: float, hedge: float | None = None) -> RateLimited:
+    return RateLimited(inner, rate, hedge=hedge)

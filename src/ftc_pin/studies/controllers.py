@@ -8,7 +8,7 @@ variant) and a bound on the rate of its whole command
 (:class:`~ftc_pin.control.rate.RateLimited`; with an observer, through
 ``ObserverCompensated(command_rate=)`` so that the observer sees the bound
 command). The benchmark's families (:mod:`ftc_pin.studies.benchmark.families`)
-and the campaigns' ``[[controllers]]`` (``observer``, ``command_rate``) are
+and the campaigns' ``[[controllers]]`` (``observer``, ``command_rate``, ``hedge``) are
 both assembled by :func:`assemble`, and both are described by one
 :class:`ControllerSpec` (a family's :meth:`~ftc_pin.studies.benchmark.families.Family.spec`,
 a campaign's ``[[controllers]]`` entry), built by :meth:`ControllerSpec.build`.
@@ -24,6 +24,7 @@ from ..active import ObserverCompensated
 from ..control.base import Controller
 from ..control.rate import RateLimited
 from ..control.registry import build_controller
+from ..exceptions import GainError
 from ..plant.actuators import Actuators
 from ..robot.model import Robot
 
@@ -36,6 +37,7 @@ def assemble(
     observer: float | None = None,
     drive: Actuators | None = None,
     command_rate: float | None = None,
+    hedge: float | None = None,
 ) -> Controller:
     """``controller`` with the observer fed forward and its command's rate bounded.
 
@@ -44,11 +46,17 @@ def assemble(
         observer: the observer's bandwidth K_O [1/s]; None: no observer.
         drive: the nominal drive model the observer assumes (None: ideal).
         command_rate: the largest rate of the command [N m/s]; None: unbounded.
+        hedge: the bandwidth [rad/s] of pseudo-control hedging on that bound
+            (:mod:`ftc_pin.control.hedge`); None: none (it needs a ``command_rate``).
     """
+    if hedge is not None and command_rate is None:
+        raise GainError("hedge", hedge, "None without a command_rate (it hedges that bound)")
     if observer is not None:
-        return ObserverCompensated(controller, observer, drive=drive, command_rate=command_rate)
+        return ObserverCompensated(
+            controller, observer, drive=drive, command_rate=command_rate, hedge=hedge
+        )
     if command_rate is not None:
-        return RateLimited(controller, command_rate)
+        return RateLimited(controller, command_rate, hedge=hedge)
     return controller
 
 
@@ -71,6 +79,10 @@ class ControllerSpec:
         command_rate: the largest rate of the whole command [N m/s]
             (:class:`~ftc_pin.control.rate.RateLimited`; the benchmark's families
             use 800); None: unbounded.
+        hedge: the return bandwidth [rad/s] of pseudo-control hedging on the
+            ``command_rate`` bound (:mod:`ftc_pin.control.hedge`; the
+            benchmark's families use :data:`~ftc_pin.studies.benchmark.families.HEDGE`);
+            None: none.
     """
 
     name: str
@@ -79,6 +91,7 @@ class ControllerSpec:
     options: Mapping[str, Any] = field(default_factory=dict)
     observer: float | None = None
     command_rate: float | None = None
+    hedge: float | None = None
 
     def build(
         self,
@@ -102,4 +115,5 @@ class ControllerSpec:
             observer=self.observer,
             drive=drive,
             command_rate=self.command_rate,
+            hedge=self.hedge,
         )

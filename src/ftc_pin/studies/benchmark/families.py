@@ -22,6 +22,15 @@ controller were torque-rate reflexes (2 at the start with an unknown payload, 3
 two periods after an onset). The ``faithful_limited`` plant adds libfranka's
 own rate limiter (``limit_rate = true``) behind it.
 
+Every family hedges that bound (:data:`HEDGE`, pseudo-control hedging,
+:mod:`ftc_pin.control.hedge`): the law's reference gives way by the motion the
+torque withheld by the bound would have made, so that a bound command does not
+make the law overshoot and ring. It was added after the benchmark at source 1fdecff026c9, whose
+aborts (3 to 4 per family, all on the elbow at e = 0.5 to 0.6, the tracking
+error under 0.02 rad) were slew-rate-induced oscillations: the command swung
+between 0 and 87 N m at the bound's rate until the joint passed its speed limit.
+The same fixed value for every family, not tuned.
+
 Every family is a kind of the one controller registry
 (:mod:`ftc_pin.control.registry`), assembled with its observer and rate bound
 as a campaign's controllers are (:func:`ftc_pin.studies.controllers.assemble`),
@@ -45,7 +54,15 @@ from ...plant.actuators import Actuators
 from ...robot.model import Robot
 from ..controllers import ControllerSpec
 
-__all__ = ["COMMAND_RATE", "DEFAULT_FAMILIES", "DESIGN", "FAMILIES", "Family", "family"]
+__all__ = [
+    "COMMAND_RATE",
+    "DEFAULT_FAMILIES",
+    "DESIGN",
+    "FAMILIES",
+    "HEDGE",
+    "Family",
+    "family",
+]
 
 #: the ``for_robot`` design options of every family (module docstring)
 DESIGN: Mapping[str, object] = {"bandwidth": "uniform"}
@@ -53,6 +70,10 @@ DESIGN: Mapping[str, object] = {"bandwidth": "uniform"}
 #: torque-rate reflex, the rest left for the gravity the robot adds (which changes as
 #: the arm moves) and for the command filter's rounding
 COMMAND_RATE = 800.0
+#: the return bandwidth of every family's hedge of that bound [rad/s] (module docstring):
+#: slower than the laws' tracking bandwidths (22 rad/s and up on the faithful Panda),
+#: so that the reference's return does not itself ask for a fast change
+HEDGE = 10.0
 
 #: a parameter: (low, high, default), searched on a log scale
 Space = Mapping[str, tuple[float, float, float]]
@@ -102,6 +123,7 @@ class Family:
             opts,
             observer=float(p["K_O"]) if self.active else None,
             command_rate=COMMAND_RATE,
+            hedge=HEDGE,
         )
 
     def make(

@@ -148,7 +148,7 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
         tables(need(data, "controllers", "", "[[controllers]] tables"), "controllers")
     ):
         where = f"controllers[{i}]"
-        table(c, where, ("name", "kind", "gains", "options", "observer", "command_rate"))
+        table(c, where, ("name", "kind", "gains", "options", "observer", "command_rate", "hedge"))
         gains = c.get("gains", "default")
         if not isinstance(gains, (str, Mapping)):
             raise bad(f"{where}.gains", gains, "a preset name or a table of gain values")
@@ -160,6 +160,7 @@ def _campaign(data: Mapping[str, Any], source: str) -> Campaign:
                 options=dict(table(c.get("options", {}), f"{where}.options")),
                 observer=_optional(c, "observer", where, "1/s"),
                 command_rate=_optional(c, "command_rate", where, "N m/s"),
+                hedge=_optional(c, "hedge", where, "rad/s"),
             )
         )
     fd = table(

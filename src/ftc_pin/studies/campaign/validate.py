@@ -127,10 +127,15 @@ def check_values(c: Any) -> None:
     pair(f.random_onset, "faults.random.onset")
     boolean(f.healthy, "faults.healthy")
     for i, ctrl in enumerate(c.controllers):
-        for key in ("observer", "command_rate"):
+        for key in ("observer", "command_rate", "hedge"):
             value = getattr(ctrl, key)
             if value is not None:
                 number(value, f"controllers[{i}].{key}", above=0.0)
+        if ctrl.hedge is not None and ctrl.command_rate is None:
+            raise CampaignError(
+                f"controllers[{i}].hedge = {ctrl.hedge!r} without a command_rate; "
+                "expected a command_rate for it to hedge, or no hedge"
+            )
         try:
             if ctrl.gains != "for_robot":
                 build_gains(ctrl.kind, ctrl.gains)
@@ -157,6 +162,12 @@ def check_together(c: Any) -> None:
             f"campaign.healthy_from = {c.healthy_from!r} with campaign.duration = "
             f"{c.duration!r}; expected a time before the end of the run"
         )
+    for i, ctrl in enumerate(c.controllers):
+        if ctrl.hedge is not None and ctrl.hedge * dt > 0.1:
+            raise CampaignError(
+                f"controllers[{i}].hedge = {ctrl.hedge!r} rad/s with campaign.dt = {c.dt!r}; "
+                f"expected a bandwidth w with w dt <= 0.1 (w <= {0.1 / dt:g} rad/s)"
+            )
     span = f"[0, duration = {c.duration!r}) s"
     for k, t in enumerate(f.onsets):
         if not (math.isfinite(t) and 0.0 <= t < T):
