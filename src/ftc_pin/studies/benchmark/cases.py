@@ -354,18 +354,18 @@ def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: in
 
 #: the test grid: remaining effectiveness, onsets [s], paths, noise seeds
 TEST_FACTORS = (0.2, 0.35, 0.5, 0.6, 0.75, 0.9)
-TEST_ONSETS = (1.3, 1.95, 2.5, 2.9)
+TEST_ONSETS = (1.3, 1.95, 2.55, 2.85)
 TEST_PATHS = (16, 17, 18)
 TEST_SEEDS = (46, 47, 48, 49, 50)
 #: the first plant-spread seeds of the test faults and healthy runs
 TEST_SPREADS = (2600, 2900)
 # drawn afresh for this benchmark, whose design (every family's hedge of its rate bound,
-# families.HEDGE) was chosen after the held-out results of the one at source 1fdecff026c9: those used paths
-# 13-15, seeds 41-45, onsets 1.15-2.95 s and spreads from 2000 and 2300; the fourth
-# paths 7-9, seeds 31-35, onsets 1.2-3.0 s and spreads from 1000 and 1300; the second
-# paths 4-6, seeds 21-25, onsets 1.1-2.9 s and spreads from 300 and 600; the first
-# paths 1-3, seeds 11-15, onsets 1.0-2.8 s and spreads from 100 and 500 (paths 10-12
-# were a diagnosis check's)
+# families.HEDGE) was chosen after the held-out results of the one at source
+# 1fdecff026c9: those used paths 13-15, seeds 41-45, onsets 1.15-2.95 s and spreads
+# from 2000 and 2300; the fourth paths 7-9, seeds 31-35, onsets 1.2-3.0 s and spreads
+# from 1000 and 1300; the second paths 4-6, seeds 21-25, onsets 1.1-2.9 s and spreads
+# from 300 and 600; the first paths 1-3, seeds 11-15, onsets 1.0-2.8 s and spreads
+# from 100 and 500 (paths 10-12 were a diagnosis check's)
 #: the training rigs: (path, payload index, plant spread, noise seed, factor, onset [s]);
 #: none of their paths, payloads, spreads, seeds, factors or onsets is in the test set.
 #: A second rig since the fourth benchmark: tuned 100 trials on the first alone, the

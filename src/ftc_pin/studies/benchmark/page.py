@@ -18,7 +18,7 @@ from ...analysis.stats import Paired
 from . import cases as _cases
 from .curves import box_table, tuning_table
 from .evaluate import BANDS, DIVERGED_RAD
-from .families import COMMAND_RATE, DESIGN, FAMILIES
+from .families import COMMAND_RATE, DESIGN, FAMILIES, HEDGE
 from .report import ALPHA, pairwise
 
 __all__ = ["best_of", "write_report"]
@@ -293,12 +293,19 @@ def write_report(
         "the active `+ observer` families through `ObserverCompensated(command_rate=)`, "
         "so that the observer sees the bound command), as a controller sent through "
         "pylibfranka must: its `writeOnce` applies no rate limiter, and the robot stops "
-        "at 1000 N m/s. The bound is the same for every family, fixed, not tuned; the "
-        "rate-limited plant adds libfranka's own limiter behind it.",
+        "at 1000 N m/s. Every family hedges that bound (pseudo-control hedging, "
+        f"`ftc_pin.control.hedge`, return bandwidth {HEDGE:g} rad/s): the law's reference "
+        "gives way by the motion the withheld torque would have made, so that a bound "
+        "command does not make the law overshoot and ring. The bound and the hedge are the "
+        "same for every family, fixed, not tuned; the rate-limited plant adds libfranka's "
+        "own limiter behind them.",
         "- The design choices were made after earlier benchmarks' held-out results (one "
         "bandwidth, the 1 s fade and the training joints after the first; the command's "
         "rate bound after the second, whose best controller lost 5 runs to torque-rate "
-        "reflexes). So this one is judged on test scenarios drawn afresh: paths, onsets, "
+        "reflexes; the second training rig after the fourth; the hedge after the one at "
+        "source 1fdecff026c9, whose 3 to 4 aborts per family, all on the elbow, were "
+        "slew-rate-induced oscillations of the bound command). So this one is judged on "
+        "test scenarios drawn afresh: paths, onsets, "
         "noise seeds and plant spreads that neither an earlier test set nor the training "
         "set has.",
         "- Every controller starts from its `for_robot` design and is tuned by the same "
