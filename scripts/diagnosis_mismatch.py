@@ -450,8 +450,8 @@ def _healthy_case(i: int, base: int = 10000) -> Case:
         0.0,
         base + i,
         "test",
-        TEST_PATHS[i % 3],
-        (i // 3) % len(PAYLOADS["test"]),
+        TEST_PATHS[i % len(TEST_PATHS)],
+        (i // len(TEST_PATHS)) % len(PAYLOADS["test"]),
         base + 1000 + i,
     )  # fmt: skip
 

@@ -355,7 +355,7 @@ def rig_of(key: str, plant: str, split: str, payload: int, spread: int, seed: in
 #: the test grid: remaining effectiveness, onsets [s], paths, noise seeds
 TEST_FACTORS = (0.2, 0.35, 0.5, 0.6, 0.75, 0.9)
 TEST_ONSETS = (1.3, 1.95, 2.55, 2.85)
-TEST_PATHS = (16, 17, 18)
+TEST_PATHS = (16, 17, 18, 19, 20, 21)
 TEST_SEEDS = (46, 47, 48, 49, 50)
 #: the first plant-spread seeds of the test faults and healthy runs
 TEST_SPREADS = (2600, 2900)
@@ -387,7 +387,7 @@ def cases(robot: str, plant: str, split: str) -> list[Case]:
     each of :data:`TRAIN_JOINTS` (the rig's factor at its onset), the physically
     recoverable ones only (:func:`~ftc_pin.analysis.feasibility.check_feasible`
     on the true arm). Test: every joint x every
-    :data:`TEST_FACTORS` x every :data:`TEST_PATHS` (126 faults on a 7-joint arm),
+    :data:`TEST_FACTORS` x every :data:`TEST_PATHS` (252 faults on a 7-joint arm),
     with the onsets, payloads and noise seeds assigned so that every factor meets
     every one of them across the joints and paths, a plant spread of its own per
     fault, and one healthy run per path and payload.
