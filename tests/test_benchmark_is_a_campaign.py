@@ -203,30 +203,39 @@ def test_a_familys_spec_builds_what_make_builds(name):
     params = {k: math.sqrt(lo * hi) for k, (lo, hi, _) in fam.space.items()}
     spec = fam.spec(params)
     assert isinstance(spec, ControllerSpec) and spec.gains == "for_robot"
-    assert spec.command_rate == COMMAND_RATE
+    assert spec.command_rate == COMMAND_RATE and spec.hedge == HEDGE
     assert (spec.observer is not None) is fam.active
     assert {**DESIGN, **fam.fixed}.items() <= dict(spec.options).items()  # law, bandwidth
     # what a family built before it had a spec (commit 064b659's Family.make), by hand
     opts = {fam.options[k]: float(v) for k, v in params.items() if k in fam.options}
     opts.update({**DESIGN, **fam.fixed, "latency": 0.003})
-    a = assemble(
-        build_controller(fam.kind, model, DT, "for_robot", opts),
-        observer=float(params["K_O"]) if fam.active else None,
-        command_rate=COMMAND_RATE,
+    a, bare = (
+        assemble(
+            build_controller(fam.kind, model, DT, "for_robot", opts),
+            observer=float(params["K_O"]) if fam.active else None,
+            command_rate=COMMAND_RATE,
+            hedge=h,
+        )
+        for h in (HEDGE, None)
     )
     b = spec.build(model, DT, latency=0.003)
     c = fam.make(model, DT, params, latency=0.003)
     assert type(a) is type(b) is type(c)
-    assert type(a) is type(b)
     q = np.array([0.3, -0.2])
-    for ctrl in (a, b, c):
+    for ctrl in (a, b, c, bare):
         ctrl.reset()
-    for _ in range(3):  # a few periods: the states (integrators, observer, rate bound) too
-        ua = a.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
-        ub = b.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
-        uc = c.update(q, np.zeros(2), q + 0.1, np.ones(2), np.zeros(2))
+    hedged = False
+    z = np.zeros(2)
+    for k in range(200):  # periods enough for the states (integrators, observer, bound, hedge)
+        qk = q + 0.0001 * k  # towards a reference 0.02 rad away: the bound binds, then lets go
+        ua = a.update(qk, z, q + 0.02, z, z)
+        ub = b.update(qk, z, q + 0.02, z, z)
+        uc = c.update(qk, z, q + 0.02, z, z)
+        un = bare.update(qk, z, q + 0.02, z, z)
         np.testing.assert_array_equal(ua, ub)
         np.testing.assert_array_equal(ua, uc)
+        hedged |= not np.array_equal(ua, un)
+    assert hedged  # the comparison sees the hedge: unhedged, the commands part
 
 
 def test_a_familys_spec_refuses_an_unknown_parameter_naming_it():

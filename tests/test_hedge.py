@@ -18,13 +18,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ftc_pin import ComputedTorquePD, MinimumJerkPath, simulate
+from ftc_pin import ComputedTorquePD, LossOfEffectiveness, MinimumJerkPath, Step, simulate
 from ftc_pin._jit import python_function
 from ftc_pin.active import ObserverCompensated
 from ftc_pin.control.base import Controller
 from ftc_pin.control.hedge import Hedge, hedge_step
 from ftc_pin.control.rate import RateLimited
 from ftc_pin.exceptions import GainError
+from ftc_pin.robot.loading import load_robot
 from ftc_pin.studies.benchmark.cases import Case
 from ftc_pin.studies.benchmark.evaluate import HEALTHY_FROM, JUDGING
 from ftc_pin.studies.benchmark.families import family
@@ -134,7 +135,55 @@ def test_the_observer_variant_hedges_its_command_bound_the_same_way(panda):
     out = np.full(3 * panda.nv, np.nan)
     obs.state_vector(out)
     np.testing.assert_array_equal(out[2 * panda.nv :], obs._hedge.offset)
-    assert obs.needs_minv and "hedge=10" in repr(obs)
+    assert not obs.needs_minv and "hedge=10" in repr(obs)  # the law's terms: as unhedged
+    # the deficit is the bound's alone: from the command after the compensation and the
+    # effort clip (here 200 N m asked on joint 1, clipped to its 87 N m)
+    big = ObserverCompensated(_StepUp(panda, DT, 200.0), 50.0, command_rate=800.0, hedge=10.0)
+    sent = big.update(q, z, q, z, z)
+    g = panda.gravity_torque(q)
+    asked = g.copy()
+    asked[0] = panda.effort_limit[0]
+    np.testing.assert_allclose(big._hedge._deficit, sent - asked, atol=1e-12)
+    assert big._hedge._deficit[0] == pytest.approx(0.8 + g[0] - panda.effort_limit[0])
+
+
+def test_the_recorded_states_are_the_flags_then_the_offset_of_a_binding_run(two_link):
+    """A 0.6 loss the bound cannot follow: the offset recorded is the hedge's, after the flags."""
+    ref = MinimumJerkPath(np.array([[0.3, 0.5], [0.5, 0.7]]), 1.0)
+    q0, v0, _ = ref.evaluate(0.0)
+    kw = dict(duration=1.0, dt=DT, q0=q0, v0=v0, progress=False)
+    kw["faults"] = [LossOfEffectiveness("joint1", schedule=Step(0.5), factor=0.4)]
+    free = simulate(two_link, ComputedTorquePD.for_robot(two_link, DT), ref, **kw)
+    rate = 0.3 * np.abs(np.diff(free.tau_cmd, axis=0)).max() / DT
+    ctrl = RateLimited(ComputedTorquePD.for_robot(two_link, DT), rate, hedge=10.0)
+    res = simulate(two_link, ctrl, ref, **kw)
+    flags, offset = res.controller_states["rate_limited"], res.controller_states["hedge"]
+    assert flags.any() and np.abs(offset).max() > 0
+    # the offset moves only once the bound has bound (rows are recorded before their update)
+    first_flag = np.flatnonzero(flags.any(axis=1))[0]
+    assert not offset[: first_flag + 1].any() and offset[first_flag + 1 :].any()
+    assert np.isfinite(offset).all() and set(np.unique(flags)) <= {0.0, 1.0}
+
+
+def test_the_hedge_is_taken_at_the_measured_pose_of_a_model_with_a_continuous_joint(panda):
+    """H^-1 at the measured q, not at the reference; a continuous joint through its (cos, sin)."""
+    q = np.array(PANDA_HOME)
+    z = np.zeros(panda.nv)
+    h = Hedge(panda, 10.0, DT)
+    d = np.zeros(panda.nv)
+    d[1] = -2.0
+    h.sent(np.zeros(panda.nv), d)
+    qh, vh, _ = h.reference(q, q + 0.4, z, z)
+    minv = pin.computeMinverse(panda.model, panda.model.createData(), q)
+    np.testing.assert_allclose(vh, DT * minv @ d, rtol=1e-12)
+    wheel = load_robot("double_pendulum")  # two continuous joints: nq = 4, nv = 2
+    assert wheel.nq == 4 and wheel.nv == 2
+    hw = Hedge(wheel, 10.0, DT)
+    hw.sent(np.zeros(wheel.nv), np.ones(wheel.nv))
+    qw = np.full(wheel.nv, 0.7)
+    _, vw, _ = hw.reference(qw, qw, np.zeros(wheel.nv), np.zeros(wheel.nv))
+    expect = pin.computeMinverse(wheel.model, wheel.model.createData(), wheel.configuration(qw))
+    np.testing.assert_allclose(vw, DT * expect @ np.ones(wheel.nv), rtol=1e-12)
 
 
 def test_the_hedge_survives_pickling_and_reset(two_link):
@@ -150,19 +199,27 @@ def test_the_hedge_survives_pickling_and_reset(two_link):
     with pytest.raises(AttributeError):
         again.hedge = 1.0
     q, z = np.array([0.3, 0.5]), np.zeros(2)
-    for _ in range(20):
-        ctrl.update(q, z, q + 0.5, z, z)
-    assert np.abs(ctrl._hedge.offset).max() > 0
-    ctrl.reset()
-    assert not ctrl._hedge.offset.any()
+    for wrapper in (ctrl, obs):
+        for _ in range(20):
+            wrapper.update(q, z, q + 0.5, z, z)
+        h = wrapper._hedge
+        assert np.abs(h.offset).max() > 0 and h._de.any() and h._deficit.any()
+        wrapper.reset()
+        assert not (h.offset.any() or h._de.any() or h._deficit.any())
+    h.offset[:] = 1.0  # a copy: the offset is not changed through it
+    assert not h.offset.any()
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), True, "10", 101.0])
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), True, "10", 100.5])
 def test_a_bad_hedge_is_refused_by_name(two_link, bad):
     with pytest.raises(GainError, match="^gain hedge = "):
         RateLimited(ComputedTorquePD.for_robot(two_link, DT), 800.0, hedge=bad)
     with pytest.raises(GainError, match="^gain hedge = "):
         Hedge(two_link, bad, DT)
+
+
+def test_the_largest_hedge_is_a_tenth_of_the_sampling_rate(two_link):
+    assert RateLimited(ComputedTorquePD.for_robot(two_link, DT), 800.0, hedge=100.0).hedge == 100.0
 
 
 def test_a_hedge_needs_a_bound_to_hedge(two_link):

@@ -122,6 +122,23 @@ def test_a_campaign_controller_with_an_observer_is_the_active_family():
         campaign_from_dict(_panda_campaign({}, [{**ctrl, "command_rate": "fast"}]))
 
 
+def test_a_campaign_controller_hedges_its_bound_and_a_bad_hedge_is_refused_by_name():
+    got = campaign_from_dict(_panda_campaign({"preset": "faithful"}, [{**PID, "hedge": 10.0}]))
+    ctrl = got.scenarios()[0].scenario().controller
+    assert isinstance(ctrl, RateLimited) and ctrl.hedge == 10.0 and ctrl.rate == COMMAND_RATE
+    no_rate = {k: v for k, v in PID.items() if k != "command_rate"}
+    for bad, match in (
+        ({**no_rate, "hedge": 10.0}, r"controllers\[0\].hedge = 10.0 without a command_rate"),
+        ({**PID, "hedge": 150.0}, r"controllers\[0\].hedge = 150.0 rad/s with campaign.dt"),
+        ({**PID, "hedge": "soft"}, r"controllers\[0\].hedge = 'soft'"),
+        ({**PID, "hedge": 0.0}, r"controllers\[0\].hedge = 0"),
+    ):
+        with pytest.raises(CampaignError, match=match):
+            campaign_from_dict(_panda_campaign({"preset": "faithful"}, [bad])).check()
+    ok = campaign_from_dict(_panda_campaign({"preset": "faithful"}, [{**PID, "hedge": 100.0}]))
+    ok.check()  # w dt = 0.1: the largest bandwidth allowed
+
+
 def test_an_engine_is_named_per_robot_and_checked():
     d = _panda_campaign({}, [PID])
     d["robots"][0]["engine"] = "mujoco"

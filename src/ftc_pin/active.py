@@ -105,7 +105,9 @@ class ObserverCompensated(Controller):
         self._clip = bool(clip_to_effort)
         self.backend = getattr(inner, "backend", "python")
         self._hedge = None if hedge is None else Hedge(inner.robot, hedge, inner.dt)
-        self.needs_minv = bool(getattr(inner, "needs_minv", False)) or self._hedge is not None
+        # the hedge computes H^-1 itself when the terms lack it: the inner law's terms are
+        # those it would get unhedged (a law with held joints reads H^-1 when it is there)
+        self.needs_minv = bool(getattr(inner, "needs_minv", False))
         self._terms = DynamicsTerms(inner.robot)
         self._limit = np.ascontiguousarray(inner.robot.effort_limit, dtype=float)
         self._over = np.zeros(inner.robot.nv, dtype=bool)
@@ -194,7 +196,7 @@ class ObserverCompensated(Controller):
             out[k : k + self._n] = self._slew.limited
             k += self._n
         if self._hedge is not None:
-            out[k:] = self._hedge.offset
+            self._hedge.write_offset(out[k:])
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         chk = self.robot.check_vector

@@ -29,8 +29,11 @@ continuous-time hedging: in a sampled loop it holds the last period's deficit
 itself, which a model-based law would return one period later as a change of
 its command of the same size, and the deficit would alternate from period to
 period (on the Panda's elbow this made more reflexes, not fewer). Where the
-bound never binds, Delta = 0 and e = 0: the commands are the unhedged ones, bit
-for bit. The run is still judged on the true reference.
+bound never binds, Delta = 0 and e = 0: the law is given the reference as it
+is (q_d + 0.0), with the same dynamics terms, and the commands are the unhedged
+ones, bit for bit. A non-finite command stops a run before it reaches the
+offset; after a :meth:`Hedge.reset` the offset is 0. The run is still judged on
+the true reference.
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ class Hedge:
         dt: the control period [s].
 
     Attributes:
-        offset: the offset e of the reference position (a view; read only).
+        offset: the offset e of the reference position (a copy).
     """
 
     def __init__(self, robot: Robot, bandwidth: float, dt: float) -> None:
@@ -113,7 +116,11 @@ class Hedge:
 
     @property
     def offset(self) -> np.ndarray:
-        return self._e
+        return self._e.copy()
+
+    def write_offset(self, out: np.ndarray) -> None:
+        """Write the offset e into ``out`` (a recorder's row, without a copy)."""
+        out[:] = self._e
 
     def reference(
         self,

@@ -135,7 +135,7 @@ class RateLimited(Controller):
         self._slew = Slew(checked, inner.dt, self._n)
         self._hedge = None if hedge is None else Hedge(inner.robot, hedge, inner.dt)
         self.backend = getattr(inner, "backend", "python")
-        self.needs_minv = bool(getattr(inner, "needs_minv", False)) or self._hedge is not None
+        self.needs_minv = bool(getattr(inner, "needs_minv", False))
 
     @property
     def rate(self) -> float:
@@ -178,7 +178,7 @@ class RateLimited(Controller):
         self.inner.state_vector(out[:width])
         out[width : width + n] = self._slew.limited
         if self._hedge is not None:
-            out[width + n :] = self._hedge.offset
+            self._hedge.write_offset(out[width + n :])
 
     def update(self, q, v, q_ref, v_ref, a_ref) -> np.ndarray:
         chk = self.robot.check_vector

@@ -25,11 +25,15 @@ own rate limiter (``limit_rate = true``) behind it.
 Every family hedges that bound (:data:`HEDGE`, pseudo-control hedging,
 :mod:`ftc_pin.control.hedge`): the law's reference gives way by the motion the
 torque withheld by the bound would have made, so that a bound command does not
-make the law overshoot and ring. It was added after the benchmark at source 1fdecff026c9, whose
-aborts (3 to 4 per family, all on the elbow at e = 0.5 to 0.6, the tracking
-error under 0.02 rad) were slew-rate-induced oscillations: the command swung
-between 0 and 87 N m at the bound's rate until the joint passed its speed limit.
-The same fixed value for every family, not tuned.
+make the law overshoot and ring. It was added after the benchmark at source
+1fdecff026c9: 15 of its 19 recoverable aborts (3 to 4 per family) were on
+joints 2 and 4 at e = 0.5 to 0.6 (the PID's 4 on joints 1 and 3 at e = 0.2).
+The one traced, a per-joint DSMC abort on the elbow, was a slew-rate-induced
+oscillation: with the tracking error a few hundredths of a radian, the command
+swung between 0 and 87 N m at the bound's rate, each swing larger, until the
+joint passed its speed limit; hedged, the per-joint DSMC and sliding mode
+recovered all of their aborted runs of that test set. The same fixed value for
+every family, not tuned.
 
 Every family is a kind of the one controller registry
 (:mod:`ftc_pin.control.registry`), assembled with its observer and rate bound
@@ -71,8 +75,9 @@ DESIGN: Mapping[str, object] = {"bandwidth": "uniform"}
 #: the arm moves) and for the command filter's rounding
 COMMAND_RATE = 800.0
 #: the return bandwidth of every family's hedge of that bound [rad/s] (module docstring):
-#: slower than the laws' tracking bandwidths (22 rad/s and up on the faithful Panda),
-#: so that the reference's return does not itself ask for a fast change
+#: below the laws' for_robot tracking bandwidth (22 rad/s on the faithful Panda), so that
+#: the reference's return does not itself ask for a fast change; fixed, whatever omega
+#: the tuner picks
 HEDGE = 10.0
 
 #: a parameter: (low, high, default), searched on a log scale

@@ -303,8 +303,9 @@ def write_report(
         "bandwidth, the 1 s fade and the training joints after the first; the command's "
         "rate bound after the second, whose best controller lost 5 runs to torque-rate "
         "reflexes; the second training rig after the fourth; the hedge after the one at "
-        "source 1fdecff026c9, whose 3 to 4 aborts per family, all on the elbow, were "
-        "slew-rate-induced oscillations of the bound command). So this one is judged on "
+        "source 1fdecff026c9, 15 of whose 19 recoverable aborts were on joints 2 and 4 at "
+        "e = 0.5 to 0.6, the one traced a slew-rate-induced oscillation of the bound "
+        "command). So this one is judged on "
         "test scenarios drawn afresh: paths, onsets, "
         "noise seeds and plant spreads that neither an earlier test set nor the training "
         "set has.",
