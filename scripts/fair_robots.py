@@ -1,7 +1,9 @@
 """Is every robot a fair test? The Kinova's scenario, the xArm7's damped joints (issue 18, item 8).
 
 - **Kinova Jaco 2**: the benchmark's healthy test runs (its test paths) with every
-  family's untuned ``for_robot`` design, on the ideal and the faithful plant.
+  family's untuned ``for_robot`` design, on the ideal and the faithful plant, and
+  on the ideal plant once more without the hedge of the families' rate bound
+  (:mod:`ftc_pin.control.hedge`).
   Two things made the scenario unpassable before any fault: paths faster than
   the Jaco's 0.63 / 0.84 rad/s speed limits (the faithful plant aborts on the
   speed reflex) and the paper's 0.2 sin(q') N m, which asks the light wrist for
@@ -13,7 +15,7 @@
   substeps, as a new user would try it, with and without the sampled-data
   inertia (:mod:`ftc_pin.control.sampled`) of the library's laws.
 
-    python scripts/fair_robots.py      # about 3 min
+    python scripts/fair_robots.py      # about 4 min
 
 It prints its figures; nothing is written.
 """
@@ -35,10 +37,14 @@ from ftc_pin.studies.campaign.run import run_scenario
 DT = bench.DT
 
 
-def _row(name: str, case: bench.Case, amplitude: float | None = None) -> str:
+def _row(name: str, case: bench.Case, amplitude: float | None = None, hedged: bool = True) -> str:
     """The untuned ``name`` on ``case``, as the benchmark runs it (a campaign scenario),
-    with the disturbance's amplitude replaced by ``amplitude`` [N m] if given."""
-    spec = case.spec(family(name).spec(), ev.JUDGING, ev.HEALTHY_FROM)
+    with the disturbance's amplitude replaced by ``amplitude`` [N m] if given, and
+    without the hedge of its rate bound if not ``hedged``."""
+    controller = family(name).spec()
+    if not hedged:
+        controller = dataclasses.replace(controller, hedge=None)
+    spec = case.spec(controller, ev.JUDGING, ev.HEALTHY_FROM)
     if amplitude is not None:
         spec = dataclasses.replace(
             spec, disturbance={"kind": "sinusoidal_velocity", "amplitude": amplitude}
@@ -82,6 +88,10 @@ def kinova() -> None:
         for name in DEFAULT_FAMILIES:
             for case in runs:
                 print(f"  {name:>26}, path {case.path}: {_row(name, case)}")
+    print(f"Kinova, healthy, ideal plant, the same designs without the hedge (paths {paths}):")
+    for name in DEFAULT_FAMILIES:
+        for case in healthy["ideal"]:
+            print(f"  {name:>26}, path {case.path}: {_row(name, case, hedged=False)}")
     first = healthy["ideal"][0]
     print(f"Kinova, ideal plant, path {first.path}, with the paper's 0.2 N m instead:")
     for name in DEFAULT_FAMILIES:
