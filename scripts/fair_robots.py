@@ -3,7 +3,9 @@
 - **Kinova Jaco 2**: the benchmark's healthy test runs (its test paths) with every
   family's untuned ``for_robot`` design, on the ideal and the faithful plant, and
   on the ideal plant once more without the hedge of the families' rate bound
-  (:mod:`ftc_pin.control.hedge`).
+  (:mod:`ftc_pin.control.hedge`), with the share of periods its own bound changed
+  the command; and the sliding-mode layer at the Kinova's folded home pose, against
+  the inertia that ``for_robot``'s workspace samples find.
   Two things made the scenario unpassable before any fault: paths faster than
   the Jaco's 0.63 / 0.84 rad/s speed limits (the faithful plant aborts on the
   speed reflex) and the paper's 0.2 sin(q') N m, which asks the light wrist for
@@ -26,7 +28,8 @@ import dataclasses
 
 import numpy as np
 
-from ftc_pin import AdaptiveDSMC, ComputedTorquePD, load_robot, simulate
+from ftc_pin import AdaptiveDSMC, ComputedTorquePD, SlidingModeControl, load_robot, simulate
+from ftc_pin.control.workspace import workspace_stats
 from ftc_pin.references import Sinusoid
 from ftc_pin.robot.loading import example_robot_data_dir
 from ftc_pin.studies.benchmark import cases as bench
@@ -53,7 +56,36 @@ def _row(name: str, case: bench.Case, amplitude: float | None = None, hedged: bo
     what = "recovered" if row["recovered"] else "not in the bands"
     if row["status"] != "ok":
         what = f"{row['status']}: {row['error'][:60]}"
-    return f"worst {row['worst_motion']:.4f} rad, {what}"
+    bound = f", own rate bound in {row['self_limited']:.0%} of periods" if not hedged else ""
+    return f"worst {row['worst_motion']:.4f} rad, {what}{bound}"
+
+
+def kinova_layer() -> None:
+    """The sliding-mode layer on the Kinova's folded home pose: the largest (H^-1)_ii that
+    ``for_robot``'s workspace samples find, against the home pose's, and the loop gain
+    dt (H^-1)_ii k_i / phi_i inside the layer at home (the design aims at 0.5; with one
+    period of delay the sampled loop needs < 1)."""
+    r = bench.model_of("kinova")
+    minv_home = np.diag(np.linalg.inv(r.mass_matrix(bench.home_of("kinova"))))
+    print("Kinova, the SMC layer at the folded home pose:")
+    print("  (H^-1)_ii at home [1/(kg m^2)]:", np.round(minv_home, 1))
+    for n in (64, 1024, 8192):
+        print(
+            f"  largest (H^-1)_ii over {n:>4} samples:",
+            np.round(workspace_stats(r, samples=n).minv_max, 1),
+        )
+    panda = bench.model_of("panda")
+    for n in (64, 1024):
+        print(
+            f"  Panda, largest (H^-1)_ii over {n:>4} samples:",
+            np.round(workspace_stats(panda, samples=n).minv_max, 1),
+        )
+    smc = SlidingModeControl.for_robot(r, DT)
+    loop = DT * minv_home * np.asarray(smc.gains.k, float) / np.asarray(smc.gains.phi, float)
+    print(
+        f"  for_robot SMC ({workspace_stats(r).samples} samples): dt (H^-1)_ii k_i / phi_i at home",
+        np.round(loop, 2),
+    )
 
 
 def kinova() -> None:
@@ -122,5 +154,6 @@ def xarm7() -> None:
 
 
 if __name__ == "__main__":
+    kinova_layer()
     kinova()
     xarm7()
