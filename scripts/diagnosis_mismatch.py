@@ -46,6 +46,7 @@ Every run uses the benchmark's tuned CTC-PID (``benchmark-out/presets.json``, or
     python scripts/diagnosis_mismatch.py                 # about 50 min on 2 cores (shared)
     python scripts/diagnosis_mismatch.py --hours 0.05 --faults 6   # a smoke run
     python scripts/diagnosis_mismatch.py --know friction,filter --hours 0.1
+    python scripts/diagnosis_mismatch.py --misses diagnosis-out/rows.json   # after --rows
 
 **What must the observer know?** ``--know`` hands the observer what a Franka's
 controller can know but the default residual does not use, one item at a time,
@@ -265,6 +266,14 @@ def main() -> None:
         help="print which healthy runs of a --rows file raised false alarms, and stop",
     )
     ap.add_argument(
+        "--misses",
+        type=Path,
+        default=None,
+        metavar="ROWS",
+        help="print which faults above its thresholds each residual of a --rows file did not "
+        "name within 50 ms (not detected, later, first on another joint), and stop",
+    )
+    ap.add_argument(
         "--rows",
         type=Path,
         default=None,
@@ -274,6 +283,9 @@ def main() -> None:
     a = ap.parse_args()
     if a.false_alarms is not None:
         print("\n".join(false_alarms(json.loads(a.false_alarms.read_text())["rows"])))
+        return
+    if a.misses is not None:
+        print("\n".join(misses(json.loads(a.misses.read_text()))))
         return
     if a.figure_only and a.figure is None:
         ap.error("--figure-only needs --figure PATH")
@@ -378,6 +390,41 @@ def main() -> None:
             f"{both} | {med:.0f} ms | {above_ok} of {above} |"
         )
     print("\n".join(table))
+
+
+def misses(doc: dict) -> list[str]:
+    """Per residual, the recoverable faults whose lost command exceeds its threshold on the
+    faulted joint but whose first event after the onset does not name that joint within
+    50 ms: not detected, named later, or first on another joint; by joint (1-based) and
+    by the loss's factor e (read from the case's label)."""
+    lines = []
+    faults = [r for r in doc["rows"] if r["joint"] is not None]
+    for v, th in doc["thresholds"].items():
+        kinds: dict[str, list[dict]] = {"not detected": [], "later": [], "another joint": []}
+        above = [r for r in faults if r["removed"] > th[r["joint"]]]
+        for r in above:
+            after = [e for e in r[v] if e[0] >= r["onset"]]
+            if not after:
+                kinds["not detected"].append(r)
+            elif r["joint"] not in after[0][1]:
+                kinds["another joint"].append(r)
+            elif after[0][0] - r["onset"] > 0.05:
+                kinds["later"].append(r)
+        missed = sum(len(k) for k in kinds.values())
+        lines.append(
+            f"{v}: {missed} of the {len(above)} faults above its thresholds not named within 50 ms"
+        )
+        for kind, rs in kinds.items():
+            joints: dict[int, int] = {}
+            factors: dict[str, int] = {}
+            for r in rs:
+                joints[r["joint"] + 1] = joints.get(r["joint"] + 1, 0) + 1
+                e = r["case"].split("e = ")[1].split(" ")[0]
+                factors[e] = factors.get(e, 0) + 1
+            by_joint = ", ".join(f"joint {j}: {n}" for j, n in sorted(joints.items()))
+            by_e = ", ".join(f"e = {e}: {n}" for e, n in sorted(factors.items()))
+            lines.append(f"  {kind}: {len(rs)}" + (f" ({by_joint}; {by_e})" if rs else ""))
+    return lines
 
 
 def false_alarms(rows: list[dict]) -> list[str]:
