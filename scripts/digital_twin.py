@@ -58,6 +58,14 @@ def controllers(fr3):
         "DSMC per joint + observer": lambda: ObserverCompensated(
             AdaptiveDSMC.for_robot(fr3, dt=DT, law="per_joint"), 30.0
         ),
+        # the benchmark's command path: its own 800 N m/s bound, hedged at 10 rad/s
+        # (``ftc_pin.studies.benchmark.families``), at the for_robot point
+        "DSMC per joint + observer, bound 800 N m/s, hedged": lambda: ObserverCompensated(
+            AdaptiveDSMC.for_robot(fr3, dt=DT, law="per_joint"),
+            30.0,
+            command_rate=800.0,
+            hedge=10.0,
+        ),
     }
 
 
