@@ -17,7 +17,7 @@
   substeps, as a new user would try it, with and without the sampled-data
   inertia (:mod:`ftc_pin.control.sampled`) of the library's laws.
 
-    python scripts/fair_robots.py      # about 4 min
+    python scripts/fair_robots.py      # about 2 min
 
 It prints its figures; nothing is written.
 """
