@@ -2,7 +2,7 @@
 # Rerun every study whose numbers the docs publish, after a change to the library
 # (any change to src/ftc_pin makes every stored row stale: ftc_pin.studies.provenance).
 #
-#     bash scripts/rerun_all.sh            # about 3.5 h on 2 cores (this session's steps: benchmark 98 min, equal 24, diagnosis 41 + 2 x 12 + 14, performance 21)
+#     bash scripts/rerun_all.sh            # about 3.5 h on 2 cores (the steps' last times: benchmark 98 min, equal params 24, diagnosis 41 + 2 x 12 + 14, performance 21)
 #     DRY_RUN=1 bash scripts/rerun_all.sh  # print the commands only
 #
 # Run from the repository's root, in the environment the README installs. Each
